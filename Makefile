@@ -1,0 +1,38 @@
+# Thin targets over uv. Each one installs uv first if it is missing (from PyPI, with pip).
+PYTHON ?= python3
+UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
+CARGO_MANIFEST := capeval/Cargo.toml
+
+.PHONY: help bootstrap sync test test-rust test-python lint capeval-demo bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
+
+bootstrap:  ## install uv if it is missing
+	@command -v uv >/dev/null 2>&1 || $(PYTHON) -m uv --version >/dev/null 2>&1 \
+		|| $(PYTHON) -m pip install --quiet uv
+
+sync: bootstrap  ## create .venv with both products (builds the Rust core) and the dev tools
+	$(UV) sync --locked
+
+test: sync lint test-rust test-python  ## set up and run every test (what CI runs)
+
+test-rust:
+	cargo test --manifest-path $(CARGO_MANIFEST) --workspace --quiet
+
+test-python:
+	$(UV) run --no-sync pytest
+
+lint: sync  ## ruff over both products
+	$(UV) run --no-sync ruff check capeval visuomotor
+
+capeval-demo: sync  ## score the official fakecap sample (1,000 val2014 images)
+	$(UV) run --no-sync capeval score \
+		capeval/examples/captions_val2014_fakecap1000_refs.json \
+		capeval/examples/results_val2014_fakecap1000.json
+
+bench: sync  ## side-by-side timing against pycocoevalcap; writes nothing, prints the table
+	$(UV) run --no-sync python capeval/benches/bench_evaluate.py
+
+clean:  ## remove build outputs and the virtual environment
+	rm -rf .venv capeval/target

@@ -1,0 +1,211 @@
+//! CIDEr-D (Vedantam et al. 2015) as pycocoevalcap computes it, reported there as "CIDEr".
+//!
+//! A [`CiderD`] is built once from a reference corpus: document frequencies and the
+//! tf-idf vectors of every reference are computed up front, so scoring a hypothesis only
+//! touches its own n-grams. `evaluate` builds one from the references of the scored
+//! images (what the official tool does); reward computation builds one from the training
+//! references and scores many batches against it.
+//!
+//! Floating-point order follows `cider_scorer.py`: n-gram dictionaries iterate in
+//! first-occurrence order (unigrams, then bigrams, ...), squares go through `pow`, the
+//! length penalty is `e ** x`, and the four n-gram scores are averaged with `numpy.mean`.
+
+use crate::corpus::{order, NGram, NGramCounts, MAX_N};
+use crate::numeric::{c_pow, numpy_mean};
+use rayon::prelude::*;
+use rustc_hash::{FxHashMap, FxHashSet};
+
+/// The official sigma of the Gaussian length penalty.
+pub const SIGMA: f64 = 6.0;
+
+/// tf-idf vector of one sentence, split by n-gram order.
+#[derive(Debug, Clone)]
+struct TfIdf {
+    /// (n-gram, weight) in first-occurrence order within each order, orders ascending.
+    weights: Vec<(NGram, f64)>,
+    /// Where each order starts in `weights`.
+    starts: [usize; MAX_N + 1],
+    /// The same entries sorted by n-gram, for lookups.
+    sorted: Vec<(NGram, f64)>,
+    norms: [f64; MAX_N],
+    /// Number of bigrams: what the official length penalty compares.
+    length: i64,
+}
+
+impl TfIdf {
+    fn weight(&self, ngram: NGram) -> f64 {
+        match self.sorted.binary_search_by_key(&ngram, |&(g, _)| g) {
+            Ok(i) => self.sorted[i].1,
+            Err(_) => 0.0,
+        }
+    }
+
+    fn of_order(&self, n: usize) -> &[(NGram, f64)] {
+        &self.weights[self.starts[n]..self.starts[n + 1]]
+    }
+}
+
+/// A CIDEr-D scorer over a fixed reference corpus.
+#[derive(Debug, Clone)]
+pub struct CiderD {
+    sigma: f64,
+    /// `log(number of images)`: the idf of an n-gram no reference has.
+    log_images: f64,
+    document_frequency: FxHashMap<NGram, u32>,
+    /// Per image, the tf-idf vectors of its references.
+    references: Vec<Vec<TfIdf>>,
+}
+
+impl CiderD {
+    /// Build from the references of each image, as token ids (`references[i][j]` is the
+    /// j-th reference of image i). Every image needs at least one reference.
+    pub fn new(references: &[Vec<Vec<u32>>], sigma: f64) -> Self {
+        let counts: Vec<Vec<NGramCounts>> = references
+            .par_iter()
+            .map(|refs| refs.iter().map(|r| NGramCounts::new(r, MAX_N)).collect())
+            .collect();
+        let document_frequency = document_frequency(&counts);
+        let log_images = (references.len() as f64).ln();
+        let mut scorer = CiderD { sigma, log_images, document_frequency, references: Vec::new() };
+        scorer.references = counts
+            .par_iter()
+            .map(|refs| refs.iter().map(|c| scorer.tfidf(c)).collect())
+            .collect();
+        scorer
+    }
+
+    pub fn num_images(&self) -> usize {
+        self.references.len()
+    }
+
+    /// CIDEr-D of one hypothesis (token ids) against the references of image `image`.
+    pub fn score(&self, image: usize, hypothesis: &[u32]) -> f64 {
+        let refs = &self.references[image];
+        assert!(!refs.is_empty(), "CIDEr-D needs at least one reference for image {image}");
+        let hyp = self.tfidf(&NGramCounts::new(hypothesis, MAX_N));
+        let mut total = [0.0f64; MAX_N];
+        for r in refs {
+            let sim = self.similarity(&hyp, r);
+            for n in 0..MAX_N {
+                total[n] += sim[n];
+            }
+        }
+        let mut mean = numpy_mean(&total);
+        mean /= refs.len() as f64;
+        mean * 10.0
+    }
+
+    /// Scores of many (image, hypothesis) pairs, in parallel.
+    pub fn score_many(&self, images: &[usize], hypotheses: &[Vec<u32>]) -> Vec<f64> {
+        assert_eq!(images.len(), hypotheses.len());
+        images.par_iter().zip(hypotheses.par_iter()).map(|(&i, h)| self.score(i, h)).collect()
+    }
+
+    fn tfidf(&self, counts: &NGramCounts) -> TfIdf {
+        let mut weights = Vec::with_capacity(counts.by_first_occurrence.len());
+        let mut norms = [0.0f64; MAX_N];
+        let mut length = 0i64;
+        for &(ngram, tf) in &counts.by_first_occurrence {
+            let df = self.document_frequency.get(&ngram).copied().unwrap_or(0).max(1);
+            let weight = tf as f64 * (self.log_images - (df as f64).ln());
+            let n = order(ngram) - 1;
+            norms[n] += c_pow(weight, 2.0); // `pow(vec, 2)` in the official code
+            if n == 1 {
+                length += tf as i64;
+            }
+            weights.push((ngram, weight));
+        }
+        for norm in &mut norms {
+            *norm = norm.sqrt();
+        }
+        let mut sorted = weights.clone();
+        sorted.sort_unstable_by_key(|&(g, _)| g);
+        TfIdf { weights, starts: counts.starts, sorted, norms, length }
+    }
+
+    fn similarity(&self, hyp: &TfIdf, reference: &TfIdf) -> [f64; MAX_N] {
+        let delta = (hyp.length - reference.length) as f64;
+        let penalty = c_pow(std::f64::consts::E, -c_pow(delta, 2.0) / (2.0 * c_pow(self.sigma, 2.0)));
+        let mut val = [0.0f64; MAX_N];
+        for (n, v) in val.iter_mut().enumerate() {
+            for &(ngram, h) in hyp.of_order(n) {
+                let r = reference.weight(ngram);
+                // Python's min(h, r): the first argument unless the second is smaller.
+                *v += if r < h { r } else { h } * r;
+            }
+            if hyp.norms[n] != 0.0 && reference.norms[n] != 0.0 {
+                *v /= hyp.norms[n] * reference.norms[n];
+            }
+            *v *= penalty;
+        }
+        val
+    }
+}
+
+/// For each n-gram, the number of images whose references contain it.
+fn document_frequency(counts: &[Vec<NGramCounts>]) -> FxHashMap<NGram, u32> {
+    counts
+        .par_iter()
+        .fold(FxHashMap::default, |mut df, refs| {
+            let distinct: FxHashSet<NGram> =
+                refs.iter().flat_map(|c| c.by_first_occurrence.iter().map(|&(g, _)| g)).collect();
+            for g in distinct {
+                *df.entry(g).or_insert(0) += 1;
+            }
+            df
+        })
+        .reduce(FxHashMap::default, |a, b| {
+            // Fold the smaller table into the larger one.
+            let (mut big, small) = if a.len() >= b.len() { (a, b) } else { (b, a) };
+            for (g, c) in small {
+                *big.entry(g).or_insert(0) += c;
+            }
+            big
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::corpus::Vocab;
+
+    fn corpus(vocab: &mut Vocab, images: &[&[&str]]) -> Vec<Vec<Vec<u32>>> {
+        images.iter().map(|refs| refs.iter().map(|r| vocab.intern_caption(r)).collect()).collect()
+    }
+
+    #[test]
+    fn single_image_scores_zero_like_the_official_tool() {
+        let mut v = Vocab::new();
+        let refs = corpus(&mut v, &[&["a dog runs", "a dog is running"]]);
+        let scorer = CiderD::new(&refs, SIGMA);
+        assert_eq!(scorer.score(0, &v.lookup_caption("a dog runs")), 0.0);
+    }
+
+    #[test]
+    fn unigram_only_case_matches_hand_computation() {
+        // Two images, one reference each, one-word sentences: only unigrams exist, no
+        // bigrams, so the length penalty is 1. "cat" appears in one image: idf = ln 2.
+        let mut v = Vocab::new();
+        let refs = corpus(&mut v, &[&["cat"], &["dog"]]);
+        let scorer = CiderD::new(&refs, SIGMA);
+        // Identical one-word hypothesis: unigram cosine = 1, other orders 0 -> mean 1/4, x10.
+        assert!((scorer.score(0, &v.lookup_caption("cat")) - 2.5).abs() < 1e-15);
+        assert_eq!(scorer.score(0, &v.lookup_caption("dog")), 0.0);
+    }
+
+    #[test]
+    fn exact_match_beats_partial_and_length_is_penalised() {
+        let mut v = Vocab::new();
+        let refs = corpus(
+            &mut v,
+            &[&["a man rides a horse"], &["two cats sleep on a bed"], &["a plate of food"]],
+        );
+        let scorer = CiderD::new(&refs, SIGMA);
+        let exact = scorer.score(0, &v.lookup_caption("a man rides a horse"));
+        let partial = scorer.score(0, &v.lookup_caption("a man rides"));
+        let padded =
+            scorer.score(0, &v.lookup_caption("a man rides a horse a man rides a horse"));
+        assert!(exact > partial && partial > 0.0);
+        assert!(exact > padded);
+    }
+}

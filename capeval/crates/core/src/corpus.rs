@@ -1,0 +1,192 @@
+//! Token splitting, token interning and n-gram counting shared by the metrics.
+//!
+//! BLEU and CIDEr-D split a tokenized caption with Python's `str.split()` (any Unicode
+//! whitespace), ROUGE-L with `str.split(" ")`; both are reproduced here exactly.
+//! Tokens are interned to `u32` ids (from 1; 0 pads) and an n-gram of up to four ids is
+//! packed into one `u128`, so counting and comparing n-grams never touches strings.
+
+use rustc_hash::FxHashMap;
+
+/// Longest n-gram any metric here uses.
+pub const MAX_N: usize = 4;
+
+/// Up to four token ids packed into one integer; the first id is in the low 32 bits.
+pub type NGram = u128;
+
+/// Whether Python's `str.isspace()` is true for `c` (what `str.split()` splits on).
+#[inline]
+pub fn is_python_space(c: char) -> bool {
+    matches!(
+        c,
+        '\t' | '\n' | '\x0b' | '\x0c' | '\r' | '\x1c'..='\x1f' | ' ' | '\u{85}' | '\u{a0}'
+            | '\u{1680}' | '\u{2000}'..='\u{200a}' | '\u{2028}' | '\u{2029}' | '\u{202f}'
+            | '\u{205f}' | '\u{3000}'
+    )
+}
+
+/// Python's `s.split()`.
+pub fn split_python(s: &str) -> impl Iterator<Item = &str> {
+    s.split(is_python_space).filter(|t| !t.is_empty())
+}
+
+/// Interned ids of a corpus' tokens. Built once, then shared read-only across threads.
+#[derive(Default, Debug, Clone)]
+pub struct Vocab {
+    ids: FxHashMap<Box<str>, u32>,
+}
+
+impl Vocab {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Id of `token`, adding it if new.
+    pub fn intern(&mut self, token: &str) -> u32 {
+        if let Some(&id) = self.ids.get(token) {
+            return id;
+        }
+        let id = self.ids.len() as u32 + 1;
+        self.ids.insert(token.into(), id);
+        id
+    }
+
+    /// Id of `token` if the vocabulary has it.
+    pub fn get(&self, token: &str) -> Option<u32> {
+        self.ids.get(token).copied()
+    }
+
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// Ids of a caption's `str.split()` tokens, interning new ones.
+    pub fn intern_caption(&mut self, caption: &str) -> Vec<u32> {
+        split_python(caption).map(|t| self.intern(t)).collect()
+    }
+
+    /// Ids of a caption's tokens without changing the vocabulary: a token it lacks gets an
+    /// id above every vocabulary id, the same one for each repetition within the caption.
+    pub fn lookup_caption(&self, caption: &str) -> Vec<u32> {
+        let mut unknown: Vec<&str> = Vec::new();
+        split_python(caption)
+            .map(|t| match self.get(t) {
+                Some(id) => id,
+                None => {
+                    let slot = unknown.iter().position(|u| *u == t).unwrap_or_else(|| {
+                        unknown.push(t);
+                        unknown.len() - 1
+                    });
+                    (self.ids.len() + 1 + slot) as u32
+                }
+            })
+            .collect()
+    }
+}
+
+/// Pack `ids` (1 to 4 of them) into an n-gram key.
+#[inline]
+pub fn pack(ids: &[u32]) -> NGram {
+    debug_assert!(!ids.is_empty() && ids.len() <= MAX_N);
+    ids.iter()
+        .enumerate()
+        .fold(0u128, |key, (i, &id)| key | ((id as u128) << (32 * i)))
+}
+
+/// The order (1..=4) of a packed n-gram.
+#[inline]
+pub fn order(ngram: NGram) -> usize {
+    MAX_N - (ngram.leading_zeros() as usize / 32)
+}
+
+/// Distinct n-grams of one sentence with their counts.
+///
+/// `by_first_occurrence` lists them for n = 1..=max_n, within each n in the order of their
+/// first occurrence: the order in which the official scorers' `dict`s iterate, which
+/// decides the order of their floating-point sums.
+#[derive(Debug, Clone, Default)]
+pub struct NGramCounts {
+    pub by_first_occurrence: Vec<(NGram, u32)>,
+    /// Where each order starts in `by_first_occurrence` (`starts[n-1]..starts[n]`).
+    pub starts: [usize; MAX_N + 1],
+}
+
+impl NGramCounts {
+    pub fn new(ids: &[u32], max_n: usize) -> Self {
+        let mut out = Vec::with_capacity(ids.len() * max_n);
+        let mut starts = [0usize; MAX_N + 1];
+        let mut scratch: Vec<(NGram, u32)> = Vec::with_capacity(ids.len());
+        for n in 1..=max_n {
+            starts[n - 1] = out.len();
+            // Sort (key, position) pairs to group equal n-grams, then restore first-occurrence order.
+            scratch.clear();
+            scratch.extend(ids.windows(n).enumerate().map(|(i, w)| (pack(w), i as u32)));
+            scratch.sort_unstable();
+            let first = out.len();
+            let mut i = 0;
+            while i < scratch.len() {
+                let (key, pos) = scratch[i];
+                let mut j = i + 1;
+                while j < scratch.len() && scratch[j].0 == key {
+                    j += 1;
+                }
+                out.push((key, pos, (j - i) as u32));
+                i = j;
+            }
+            out[first..].sort_unstable_by_key(|&(_, pos, _)| pos);
+        }
+        for n in max_n..=MAX_N {
+            starts[n] = out.len();
+        }
+        Self {
+            by_first_occurrence: out.into_iter().map(|(k, _, c)| (k, c)).collect(),
+            starts,
+        }
+    }
+
+    /// The n-grams of order `n` (1-based) in first-occurrence order.
+    pub fn of_order(&self, n: usize) -> &[(NGram, u32)] {
+        &self.by_first_occurrence[self.starts[n - 1]..self.starts[n]]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn python_split_treats_nbsp_as_space_but_not_zero_width_space() {
+        let got: Vec<&str> = split_python(" a\u{a0}b\u{200b}c  d ").collect();
+        assert_eq!(got, ["a", "b\u{200b}c", "d"]);
+    }
+
+    #[test]
+    fn pack_and_order_round_trip() {
+        assert_eq!(order(pack(&[7])), 1);
+        assert_eq!(order(pack(&[7, 1, 2])), 3);
+        assert_eq!(order(pack(&[u32::MAX, 1, 2, 9])), 4);
+    }
+
+    #[test]
+    fn counts_keep_first_occurrence_order() {
+        let mut v = Vocab::new();
+        let ids = v.intern_caption("b a b a c");
+        let counts = NGramCounts::new(&ids, 2);
+        let unigrams: Vec<(u32, u32)> =
+            counts.of_order(1).iter().map(|&(k, c)| (k as u32, c)).collect();
+        assert_eq!(unigrams, [(1, 2), (2, 2), (3, 1)]);
+        let bigrams: Vec<u32> = counts.of_order(2).iter().map(|&(_, c)| c).collect();
+        assert_eq!(bigrams, [2, 1, 1]); // "b a" twice, then "a b", "a c"
+    }
+
+    #[test]
+    fn unknown_tokens_get_stable_fresh_ids() {
+        let mut v = Vocab::new();
+        v.intern_caption("a dog");
+        let ids = v.lookup_caption("a cat cat bird");
+        assert_eq!(ids, [1, 3, 3, 4]);
+    }
+}

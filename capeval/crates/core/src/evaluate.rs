@@ -1,0 +1,104 @@
+//! One evaluation of a results file against references: tokenize, then every requested
+//! metric, parallel over images. This is what `capeval.evaluate` calls.
+
+use crate::bleu::{self, BleuStats};
+use crate::cider::{CiderD, SIGMA};
+use crate::corpus::{Vocab, MAX_N};
+use crate::numeric::numpy_mean;
+use crate::{ptb, rouge};
+use rayon::prelude::*;
+
+/// Which metrics to compute.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Metrics {
+    pub bleu: bool,
+    pub rouge_l: bool,
+    pub cider_d: bool,
+}
+
+/// BLEU-1..4 of a corpus and of each image, with the statistics behind them.
+#[derive(Debug, Clone)]
+pub struct BleuResult {
+    pub corpus: Vec<f64>,
+    pub totals: BleuStats,
+    /// `per_image[i][n]` is BLEU-(n+1) of image i.
+    pub per_image: Vec<Vec<f64>>,
+    pub per_image_stats: Vec<BleuStats>,
+}
+
+/// A corpus score (the `numpy.mean` of the per-image scores) and the per-image scores.
+#[derive(Debug, Clone)]
+pub struct MeanScore {
+    pub corpus: f64,
+    pub per_image: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Evaluation {
+    pub bleu: Option<BleuResult>,
+    pub rouge_l: Option<MeanScore>,
+    pub cider_d: Option<MeanScore>,
+}
+
+/// Tokenize many captions with the PTB clone, in parallel.
+pub fn tokenize_all(captions: &[String]) -> Vec<String> {
+    captions.par_iter().map(|c| ptb::tokenize(c)).collect()
+}
+
+/// Score `hypotheses[i]` against `references[i]` for every image i.
+///
+/// With `tokenize` the captions go through the PTB clone first, as the official tool
+/// does; without it they are taken as already tokenized (tokens separated by spaces).
+pub fn evaluate(
+    references: &[Vec<String>],
+    hypotheses: &[String],
+    metrics: Metrics,
+    tokenize: bool,
+) -> Evaluation {
+    assert_eq!(references.len(), hypotheses.len(), "one hypothesis per image");
+    let (refs, hyps): (Vec<Vec<String>>, Vec<String>) = if tokenize {
+        rayon::join(
+            || references.par_iter().map(|r| tokenize_all(r)).collect(),
+            || tokenize_all(hypotheses),
+        )
+    } else {
+        (references.to_vec(), hypotheses.to_vec())
+    };
+
+    let mut vocab = Vocab::new();
+    let ref_ids: Vec<Vec<Vec<u32>>> = refs
+        .iter()
+        .map(|rs| rs.iter().map(|r| vocab.intern_caption(r)).collect())
+        .collect();
+    let hyp_ids: Vec<Vec<u32>> = hyps.par_iter().map(|h| vocab.lookup_caption(h)).collect();
+
+    let mut out = Evaluation::default();
+    if metrics.bleu {
+        let per_image_stats: Vec<BleuStats> = hyp_ids
+            .par_iter()
+            .zip(ref_ids.par_iter())
+            .map(|(h, rs)| BleuStats::of_image(h, rs, MAX_N))
+            .collect();
+        let per_image = per_image_stats.iter().map(|s| s.scores(MAX_N)).collect();
+        let (corpus, totals) = bleu::corpus(&per_image_stats, MAX_N);
+        out.bleu = Some(BleuResult { corpus, totals, per_image, per_image_stats });
+    }
+    if metrics.rouge_l {
+        let per_image: Vec<f64> = hyps
+            .par_iter()
+            .zip(refs.par_iter())
+            .map(|(h, rs)| {
+                let rs: Vec<&str> = rs.iter().map(String::as_str).collect();
+                rouge::score(h, &rs)
+            })
+            .collect();
+        out.rouge_l = Some(MeanScore { corpus: numpy_mean(&per_image), per_image });
+    }
+    if metrics.cider_d {
+        let scorer = CiderD::new(&ref_ids, SIGMA);
+        let images: Vec<usize> = (0..hyp_ids.len()).collect();
+        let per_image = scorer.score_many(&images, &hyp_ids);
+        out.cider_d = Some(MeanScore { corpus: numpy_mean(&per_image), per_image });
+    }
+    out
+}

@@ -1,0 +1,39 @@
+"""capeval: exact, Java-free MS COCO caption metrics.
+
+>>> import capeval
+>>> report = capeval.evaluate("captions_val2014.json", "results.json")
+>>> report["CIDEr"], report.signature
+
+Scores reproduce pycocoevalcap 1.2 (the official COCO caption evaluation) to the last
+bits; the PTB tokenizer and the metrics run in a Rust core, parallel over images.
+"""
+
+from capeval import _core
+from capeval.evaluation import Report, __version__, evaluate
+from capeval.io import CaptionFileError, Problem, load_references, load_results
+from capeval.metrics import Bleu, BleuStatistics, CiderD, Metric, RougeL, Score
+
+__all__ = [
+    "Bleu",
+    "BleuStatistics",
+    "CaptionFileError",
+    "CiderD",
+    "Metric",
+    "Problem",
+    "Report",
+    "RougeL",
+    "Score",
+    "__version__",
+    "evaluate",
+    "load_references",
+    "load_results",
+    "tokenize",
+]
+
+
+def tokenize(captions: list[str]) -> list[str]:
+    """Official tokens of each caption (PTB tokenizer, lowercased, punctuation removed),
+    joined by single spaces: what pycocoevalcap's `PTBTokenizer` returns."""
+    if isinstance(captions, str):
+        raise TypeError("tokenize takes a list of captions; wrap a single caption in a list")
+    return _core.tokenize(list(captions))

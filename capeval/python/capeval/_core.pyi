@@ -1,0 +1,27 @@
+"""Type stubs of the Rust extension `capeval._core` (see capeval/src/lib.rs)."""
+
+from typing import Any
+
+CIDER_SIGMA: float
+
+def tokenize(captions: list[str]) -> list[str]:
+    """Official PTB tokens of each caption, joined by single spaces."""
+
+def evaluate(
+    references: list[list[str]],
+    hypotheses: list[str],
+    metrics: list[str],
+    tokenize: bool = True,
+) -> dict[str, dict[str, Any]]:
+    """Scores of hypotheses[i] against references[i]; metrics from bleu, rouge_l, cider_d."""
+
+class CiderDCorpus:
+    def __init__(
+        self,
+        image_ids: list[int],
+        references: list[list[str]],
+        tokenize: bool = True,
+        sigma: float = 6.0,
+    ) -> None: ...
+    def __len__(self) -> int: ...
+    def score(self, image_ids: list[int], hypotheses: list[str]) -> list[float]: ...

@@ -1,0 +1,148 @@
+"""The `capeval` command: score COCO results files, tokenize captions.
+
+Exit codes: 0 success, 1 scoring failed, 2 bad input (unreadable or invalid files, bad
+options). Errors go to stderr and name the file, the item and the fix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from capeval import _core
+from capeval.evaluation import DISPLAY_NAMES, Report, __version__, evaluate, per_image_records
+from capeval.io import CaptionFileError
+from capeval.metrics import METRICS
+
+EXIT_OK, EXIT_SCORING_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+DESCRIPTION = """\
+Exact, Java-free MS COCO caption metrics: the scores of pycocoevalcap 1.2 (PTB
+tokenizer, BLEU-1..4, ROUGE-L, CIDEr-D) without Java, in well under a second for
+val2014."""
+
+SCORE_EPILOG = """\
+examples:
+  capeval score captions_val2014.json captions_val2014_alg_results.json
+  capeval score refs.json results.json --metrics bleu,cider_d --json
+  capeval score refs.json results.json --per-image per_image.csv --allow-missing
+
+REFERENCES is a COCO annotation file ({"images": [...], "annotations": [...]});
+RESULTS is a COCO results file ([{"image_id": ..., "caption": ...}, ...]). Every
+reference image needs exactly one result unless --allow-missing is given; the scores
+then cover only the images that have one (that is what the official demo does when it
+sets params['image_id'] to the results' images).
+
+exit codes: 0 scored, 1 scoring failed, 2 bad input"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="capeval", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"capeval {__version__}")
+    verbs = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    score = verbs.add_parser(
+        "score", help="score a COCO results file against COCO references",
+        description="Score RESULTS against REFERENCES with the official arithmetic.",
+        epilog=SCORE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    score.add_argument("references", type=Path, metavar="REFERENCES",
+                       help="COCO caption annotation file (JSON)")
+    score.add_argument("results", type=Path, metavar="RESULTS", help="COCO results file (JSON)")
+    score.add_argument(
+        "--metrics", default=",".join(METRICS), metavar="LIST",
+        help=f"comma-separated metrics from {', '.join(METRICS)} (default: all)",
+    )
+    score.add_argument("--per-image", type=Path, metavar="FILE",
+                       help="also write per-image scores to FILE (.csv, else JSON)")
+    score.add_argument("--json", action="store_true",
+                       help="print the report as JSON instead of a table")
+    score.add_argument("--allow-missing", action="store_true",
+                       help="score only the reference images that have a result")
+    score.add_argument("--no-tokenize", dest="tokenize", action="store_false",
+                       help="captions are already tokenized: skip the PTB tokenizer")
+    score.set_defaults(run=_score)
+
+    tok = verbs.add_parser(
+        "tokenize", help="official PTB tokens of captions read from stdin",
+        description="Read one caption per line on stdin; write its official tokens (PTB "
+        "tokenizer, lowercased, punctuation removed) as one line on stdout.",
+    )
+    tok.set_defaults(run=_tokenize)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.run(args)
+
+
+def _score(args: argparse.Namespace) -> int:
+    metrics = [m for m in args.metrics.split(",") if m.strip()]
+    try:
+        report = evaluate(args.references, args.results, metrics,
+                          allow_missing=args.allow_missing, tokenize=args.tokenize)
+    except CaptionFileError as error:
+        print(f"capeval: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ValueError as error:  # unknown metric names and the like
+        print(f"capeval: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as error:  # a bug of ours: say so, keep the traceback short
+        print(f"capeval: scoring failed: {type(error).__name__}: {error}", file=sys.stderr)
+        return EXIT_SCORING_FAILED
+    if args.per_image:
+        try:
+            _write_per_image(report, args.per_image)
+        except OSError as error:
+            print(f"capeval: error: cannot write {args.per_image}: {error.strerror}. "
+                  "Fix: choose a writable path.", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=2))
+    else:
+        print(f"{len(report.image_ids)} images scored")
+        print(report.table())
+        print(report.signature)
+    return EXIT_OK
+
+
+def _write_per_image(report: Report, path: Path) -> None:
+    records = per_image_records(report)
+    if path.suffix.lower() == ".csv":
+        keys = list(report.scores)
+        with path.open("w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f)
+            writer.writerow(["image_id", *(DISPLAY_NAMES.get(k, k) for k in keys)])
+            for r in records:
+                writer.writerow([r["image_id"], *(repr(r[k]) for k in keys)])
+    else:
+        path.write_text(json.dumps(records, indent=1), encoding="utf-8")
+
+
+def _tokenize(args: argparse.Namespace) -> int:
+    # Only "\n" ends a caption here; the tokenizer maps other line breaks to spaces.
+    data = sys.stdin.buffer.read()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        print(f"capeval: error: <stdin> is not UTF-8 at byte {error.start}. "
+              "Fix: convert the input to UTF-8 (e.g. iconv -f latin1 -t utf-8).",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    captions = text.removesuffix("\n").split("\n") if text else []
+    out = sys.stdout
+    for tokens in _core.tokenize(captions):
+        out.write(tokens + "\n")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

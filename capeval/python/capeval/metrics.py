@@ -1,0 +1,180 @@
+"""Metric classes over the Rust core: `Bleu`, `RougeL`, `CiderD`.
+
+Each metric scores hypotheses against their references (`references[i]` is the list of
+reference captions of `hypotheses[i]`) and returns a `Score`: corpus values and
+per-image values under the official pycocoevalcap keys. Captions are PTB-tokenized first
+unless the metric was made with `tokenize=False` (for captions already tokenized).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from capeval import _core
+
+
+@dataclass(frozen=True)
+class BleuStatistics:
+    """BLEU's sufficient statistics: hypothesis length, effective reference length, and per
+    n-gram order the hypothesis n-grams (`guess`) and clipped matches (`correct`)."""
+
+    testlen: int
+    reflen: int
+    guess: tuple[int, ...]
+    correct: tuple[int, ...]
+
+    @classmethod
+    def from_core(cls, raw: Mapping[str, Any] | Sequence[Any]) -> BleuStatistics:
+        if isinstance(raw, Mapping):
+            raw = (raw["testlen"], raw["reflen"], raw["guess"], raw["correct"])
+        testlen, reflen, guess, correct = raw
+        return cls(testlen, reflen, tuple(guess), tuple(correct))
+
+
+@dataclass(frozen=True)
+class Score:
+    """One metric's result: corpus values and per-image values (in input order) by key."""
+
+    corpus: dict[str, float]
+    per_image: dict[str, list[float]]
+    bleu_statistics: BleuStatistics | None = None
+    per_image_bleu_statistics: list[BleuStatistics] = field(default_factory=list)
+
+
+class Metric(ABC):
+    """Base of the metrics: the core computes, the subclass names and unpacks."""
+
+    #: Name the core and the `metrics=` arguments use.
+    name: ClassVar[str]
+    #: Official result keys, as pycocoevalcap reports them.
+    keys: ClassVar[tuple[str, ...]]
+
+    def __init__(self, *, tokenize: bool = True) -> None:
+        self.tokenize = tokenize
+
+    @property
+    @abstractmethod
+    def signature(self) -> str:
+        """Short description of the metric's parameters, for the report signature."""
+
+    @abstractmethod
+    def _unpack(self, raw: Mapping[str, Any]) -> Score:
+        """Turn the core's result for this metric into a `Score`."""
+
+    def score(self, references: Sequence[Sequence[str]], hypotheses: Sequence[str]) -> Score:
+        """Score `hypotheses[i]` against `references[i]` for every i."""
+        refs = [list(r) for r in references]
+        raw = _core.evaluate(refs, list(hypotheses), [self.name], self.tokenize)
+        return self._unpack(raw[self.name])
+
+    def compute_score(
+        self, gts: Mapping[Any, Sequence[str]], res: Mapping[Any, Sequence[str]]
+    ) -> tuple[Any, Any]:
+        """pycocoevalcap's scorer interface: `gts`/`res` map image ids to lists of already
+        tokenized captions (one in `res`); returns (corpus score, per-image scores)."""
+        ids = list(gts)
+        if sorted(map(str, ids)) != sorted(map(str, res)):
+            raise ValueError("gts and res must have the same image ids")
+        for i in ids:
+            if len(res[i]) != 1:
+                raise ValueError(f"res[{i!r}] must hold exactly one caption, not {len(res[i])}")
+            if len(gts[i]) == 0:
+                raise ValueError(f"gts[{i!r}] has no reference captions")
+        raw = _core.evaluate([list(gts[i]) for i in ids], [res[i][0] for i in ids], [self.name],
+                             False)
+        result = self._unpack(raw[self.name])
+        if len(self.keys) == 1:
+            key = self.keys[0]
+            return result.corpus[key], result.per_image[key]
+        return ([result.corpus[k] for k in self.keys], [result.per_image[k] for k in self.keys])
+
+
+class Bleu(Metric):
+    """BLEU-1..n (Papineni et al. 2002) with the official "closest" reference length and
+    smoothing constants; corpus BLEU comes from summed statistics, not from a mean."""
+
+    name = "bleu"
+    keys = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4")
+
+    def __init__(self, n: int = 4, *, tokenize: bool = True) -> None:
+        if n != 4:
+            raise ValueError("Bleu supports n=4 (the official setting); read Bleu_1..Bleu_3 "
+                             "off the same result")
+        super().__init__(tokenize=tokenize)
+        self.n = n
+
+    @property
+    def signature(self) -> str:
+        return f"bleu:n{self.n},closest"
+
+    def _unpack(self, raw: Mapping[str, Any]) -> Score:
+        per_image = list(zip(*raw["per_image"], strict=True)) if raw["per_image"] else [()] * 4
+        return Score(
+            corpus=dict(zip(self.keys, raw["corpus"], strict=True)),
+            per_image={k: list(v) for k, v in zip(self.keys, per_image, strict=True)},
+            bleu_statistics=BleuStatistics.from_core(raw["totals"]),
+            per_image_bleu_statistics=[BleuStatistics.from_core(s)
+                                       for s in raw["per_image_stats"]],
+        )
+
+
+class _MeanMetric(Metric):
+    """A metric whose corpus value is the `numpy.mean` of its per-image values."""
+
+    def _unpack(self, raw: Mapping[str, Any]) -> Score:
+        key = self.keys[0]
+        return Score(corpus={key: raw["corpus"]}, per_image={key: list(raw["per_image"])})
+
+
+class RougeL(_MeanMetric):
+    """ROUGE-L (Lin 2004): LCS F-measure with beta = 1.2, precision and recall each
+    maximised over the references."""
+
+    name = "rouge_l"
+    keys = ("ROUGE_L",)
+
+    @property
+    def signature(self) -> str:
+        return "rouge:l,beta1.2"
+
+
+class CiderD(_MeanMetric):
+    """CIDEr-D (Vedantam et al. 2015), reported under the official key "CIDEr".
+
+    `score` uses document frequencies of the references it is given, as the official
+    tool does. Built with `references` (a mapping of image id to reference captions),
+    the document frequencies and reference vectors are computed once and `score_batch`
+    then scores any number of hypotheses against that corpus fast: the reward of
+    self-critical sequence training.
+    """
+
+    name = "cider_d"
+    keys = ("CIDEr",)
+
+    def __init__(
+        self, references: Mapping[int, Sequence[str]] | None = None, *, tokenize: bool = True
+    ) -> None:
+        super().__init__(tokenize=tokenize)
+        self._corpus: _core.CiderDCorpus | None = None
+        if references is not None:
+            ids = list(references)
+            self._corpus = _core.CiderDCorpus(
+                ids, [list(references[i]) for i in ids], tokenize, _core.CIDER_SIGMA
+            )
+
+    @property
+    def signature(self) -> str:
+        return f"cider:d,n4,sigma{_core.CIDER_SIGMA:g}"
+
+    def score_batch(self, image_ids: Sequence[int], hypotheses: Sequence[str]) -> list[float]:
+        """CIDEr-D of `hypotheses[i]` against the prepared references of `image_ids[i]`."""
+        if self._corpus is None:
+            raise RuntimeError("score_batch needs a prepared corpus: build CiderD(references)")
+        return self._corpus.score(list(image_ids), list(hypotheses))
+
+
+#: Every metric by its name, in report order.
+METRICS: dict[str, type[Metric]] = {"bleu": Bleu, "rouge_l": RougeL, "cider_d": CiderD}

@@ -1,0 +1,182 @@
+//! `capeval._core`: thin PyO3 bindings over `capeval-core`.
+//!
+//! Inputs are converted to Rust strings while holding the GIL; all the work then runs
+//! with the GIL released (`py.detach`), parallel over images on rayon's pool.
+
+use capeval_core::bleu::BleuStats;
+use capeval_core::cider::{CiderD, SIGMA};
+use capeval_core::corpus::Vocab;
+use capeval_core::evaluate::{self as core, Metrics};
+use pyo3::exceptions::{PyKeyError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rustc_hash::FxHashMap;
+
+/// Tokens of each caption as the official PTB tokenizer wrapper returns them, joined by spaces.
+#[pyfunction]
+fn tokenize(py: Python<'_>, captions: Vec<String>) -> Vec<String> {
+    py.detach(|| core::tokenize_all(&captions))
+}
+
+fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("testlen", s.testlen)?;
+    d.set_item("reflen", s.reflen)?;
+    d.set_item("guess", s.guess.to_vec())?;
+    d.set_item("correct", s.correct.to_vec())?;
+    Ok(d)
+}
+
+/// Score `hypotheses[i]` against `references[i]`; returns a dict keyed by metric.
+#[pyfunction]
+#[pyo3(signature = (references, hypotheses, metrics, tokenize=true))]
+fn evaluate<'py>(
+    py: Python<'py>,
+    references: Vec<Vec<String>>,
+    hypotheses: Vec<String>,
+    metrics: Vec<String>,
+    tokenize: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    if references.len() != hypotheses.len() {
+        return Err(PyValueError::new_err(format!(
+            "{} reference lists but {} hypotheses: need one hypothesis per image",
+            references.len(),
+            hypotheses.len()
+        )));
+    }
+    if let Some(i) = references.iter().position(Vec::is_empty) {
+        return Err(PyValueError::new_err(format!("image at position {i} has no references")));
+    }
+    let mut wanted = Metrics::default();
+    for m in &metrics {
+        match m.as_str() {
+            "bleu" => wanted.bleu = true,
+            "rouge_l" => wanted.rouge_l = true,
+            "cider_d" => wanted.cider_d = true,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown metric {other:?}; the core computes bleu, rouge_l, cider_d"
+                )))
+            }
+        }
+    }
+    let result = py.detach(|| core::evaluate(&references, &hypotheses, wanted, tokenize));
+
+    let out = PyDict::new(py);
+    if let Some(b) = result.bleu {
+        let d = PyDict::new(py);
+        d.set_item("corpus", b.corpus)?;
+        d.set_item("totals", stats_dict(py, &b.totals)?)?;
+        d.set_item("per_image", b.per_image)?;
+        let stats: Vec<(u64, u64, Vec<u64>, Vec<u64>)> = b
+            .per_image_stats
+            .iter()
+            .map(|s| (s.testlen, s.reflen, s.guess.to_vec(), s.correct.to_vec()))
+            .collect();
+        d.set_item("per_image_stats", stats)?;
+        out.set_item("bleu", d)?;
+    }
+    for (key, score) in [("rouge_l", result.rouge_l), ("cider_d", result.cider_d)] {
+        if let Some(s) = score {
+            let d = PyDict::new(py);
+            d.set_item("corpus", s.corpus)?;
+            d.set_item("per_image", s.per_image)?;
+            out.set_item(key, d)?;
+        }
+    }
+    Ok(out)
+}
+
+/// CIDEr-D against a fixed reference corpus: document frequencies and reference vectors
+/// are computed once, then batches of hypotheses are scored fast.
+#[pyclass(frozen, module = "capeval._core")]
+struct CiderDCorpus {
+    vocab: Vocab,
+    index: FxHashMap<i64, usize>,
+    scorer: CiderD,
+    tokenize: bool,
+}
+
+#[pymethods]
+impl CiderDCorpus {
+    #[new]
+    #[pyo3(signature = (image_ids, references, tokenize=true, sigma=SIGMA))]
+    fn new(
+        py: Python<'_>,
+        image_ids: Vec<i64>,
+        references: Vec<Vec<String>>,
+        tokenize: bool,
+        sigma: f64,
+    ) -> PyResult<Self> {
+        if image_ids.len() != references.len() {
+            return Err(PyValueError::new_err("need one list of references per image id"));
+        }
+        let mut index = FxHashMap::default();
+        for (i, &id) in image_ids.iter().enumerate() {
+            if index.insert(id, i).is_some() {
+                return Err(PyValueError::new_err(format!("image id {id} appears twice")));
+            }
+            if references[i].is_empty() {
+                return Err(PyValueError::new_err(format!("image {id} has no references")));
+            }
+        }
+        let (vocab, scorer) = py.detach(|| {
+            let refs: Vec<Vec<String>> = if tokenize {
+                references.iter().map(|r| core::tokenize_all(r)).collect()
+            } else {
+                references
+            };
+            let mut vocab = Vocab::new();
+            let ids: Vec<Vec<Vec<u32>>> = refs
+                .iter()
+                .map(|rs| rs.iter().map(|r| vocab.intern_caption(r)).collect())
+                .collect();
+            (vocab, CiderD::new(&ids, sigma))
+        });
+        Ok(CiderDCorpus { vocab, index, scorer, tokenize })
+    }
+
+    /// Number of images in the corpus.
+    fn __len__(&self) -> usize {
+        self.scorer.num_images()
+    }
+
+    /// CIDEr-D of `hypotheses[i]` against the references of `image_ids[i]`.
+    fn score(
+        &self,
+        py: Python<'_>,
+        image_ids: Vec<i64>,
+        hypotheses: Vec<String>,
+    ) -> PyResult<Vec<f64>> {
+        if image_ids.len() != hypotheses.len() {
+            return Err(PyValueError::new_err(format!(
+                "{} image ids but {} hypotheses",
+                image_ids.len(),
+                hypotheses.len()
+            )));
+        }
+        let images = image_ids
+            .iter()
+            .map(|id| {
+                self.index.get(id).copied().ok_or_else(|| {
+                    PyKeyError::new_err(format!("image id {id} is not in the reference corpus"))
+                })
+            })
+            .collect::<PyResult<Vec<usize>>>()?;
+        Ok(py.detach(|| {
+            let hyps =
+                if self.tokenize { core::tokenize_all(&hypotheses) } else { hypotheses };
+            let ids: Vec<Vec<u32>> = hyps.iter().map(|h| self.vocab.lookup_caption(h)).collect();
+            self.scorer.score_many(&images, &ids)
+        }))
+    }
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(tokenize, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_class::<CiderDCorpus>()?;
+    m.add("CIDER_SIGMA", SIGMA)?;
+    Ok(())
+}
