@@ -13,34 +13,38 @@
 use crate::corpus::{order, NGram, NGramCounts, MAX_N};
 use crate::numeric::{c_pow, numpy_mean};
 use rayon::prelude::*;
-use rustc_hash::{FxHashMap, FxHashSet};
+use rustc_hash::FxHashMap;
 
 /// The official sigma of the Gaussian length penalty.
 pub const SIGMA: f64 = 6.0;
 
+/// Dense id of an n-gram that occurs in the reference corpus.
+type NGramId = u32;
+
 /// tf-idf vector of one sentence, split by n-gram order.
 #[derive(Debug, Clone)]
 struct TfIdf {
-    /// (n-gram, weight) in first-occurrence order within each order, orders ascending.
-    weights: Vec<(NGram, f64)>,
+    /// (n-gram id, weight) in first-occurrence order within each order, orders ascending;
+    /// `None` for a hypothesis n-gram no reference has.
+    weights: Vec<(Option<NGramId>, f64)>,
     /// Where each order starts in `weights`.
     starts: [usize; MAX_N + 1],
-    /// The same entries sorted by n-gram, for lookups.
-    sorted: Vec<(NGram, f64)>,
+    /// The known entries sorted by id, for lookups.
+    sorted: Vec<(NGramId, f64)>,
     norms: [f64; MAX_N],
     /// Number of bigrams: what the official length penalty compares.
     length: i64,
 }
 
 impl TfIdf {
-    fn weight(&self, ngram: NGram) -> f64 {
-        match self.sorted.binary_search_by_key(&ngram, |&(g, _)| g) {
+    fn weight(&self, id: NGramId) -> f64 {
+        match self.sorted.binary_search_by_key(&id, |&(g, _)| g) {
             Ok(i) => self.sorted[i].1,
             Err(_) => 0.0,
         }
     }
 
-    fn of_order(&self, n: usize) -> &[(NGram, f64)] {
+    fn of_order(&self, n: usize) -> &[(Option<NGramId>, f64)] {
         &self.weights[self.starts[n]..self.starts[n + 1]]
     }
 }
@@ -51,7 +55,10 @@ pub struct CiderD {
     sigma: f64,
     /// `log(number of images)`: the idf of an n-gram no reference has.
     log_images: f64,
-    document_frequency: FxHashMap<NGram, u32>,
+    /// Every reference n-gram, numbered densely.
+    ngram_ids: FxHashMap<NGram, NGramId>,
+    /// `log_images - log(max(1, document frequency))`, by n-gram id.
+    idf: Vec<f64>,
     /// Per image, the tf-idf vectors of its references.
     references: Vec<Vec<TfIdf>>,
 }
@@ -64,12 +71,46 @@ impl CiderD {
             .par_iter()
             .map(|refs| refs.iter().map(|r| NGramCounts::new(r, MAX_N)).collect())
             .collect();
-        let document_frequency = document_frequency(&counts);
+        // Number the n-grams and count, per n-gram, the images whose references have it.
+        let mut ngram_ids: FxHashMap<NGram, NGramId> = FxHashMap::default();
+        let mut document_frequency: Vec<u32> = Vec::new();
+        let mut last_image: Vec<u32> = Vec::new();
+        let ids: Vec<Vec<Vec<NGramId>>> = counts
+            .iter()
+            .enumerate()
+            .map(|(image, refs)| {
+                let image = image as u32;
+                refs.iter()
+                    .map(|c| {
+                        c.by_first_occurrence
+                            .iter()
+                            .map(|&(g, _)| {
+                                let next = ngram_ids.len() as NGramId;
+                                let id = *ngram_ids.entry(g).or_insert(next);
+                                if id == next {
+                                    document_frequency.push(1);
+                                    last_image.push(image);
+                                } else if last_image[id as usize] != image {
+                                    document_frequency[id as usize] += 1;
+                                    last_image[id as usize] = image;
+                                }
+                                id
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
         let log_images = (references.len() as f64).ln();
-        let mut scorer = CiderD { sigma, log_images, document_frequency, references: Vec::new() };
+        // As the official `ref_len - np.log(max(1.0, df))`.
+        let idf = document_frequency.iter().map(|&df| log_images - (df.max(1) as f64).ln()).collect();
+        let mut scorer = CiderD { sigma, log_images, ngram_ids, idf, references: Vec::new() };
         scorer.references = counts
             .par_iter()
-            .map(|refs| refs.iter().map(|c| scorer.tfidf(c)).collect())
+            .zip(ids.par_iter())
+            .map(|(refs, ids)| {
+                refs.iter().zip(ids).map(|(c, i)| scorer.tfidf(c, |k| Some(i[k]))).collect()
+            })
             .collect();
         scorer
     }
@@ -82,7 +123,10 @@ impl CiderD {
     pub fn score(&self, image: usize, hypothesis: &[u32]) -> f64 {
         let refs = &self.references[image];
         assert!(!refs.is_empty(), "CIDEr-D needs at least one reference for image {image}");
-        let hyp = self.tfidf(&NGramCounts::new(hypothesis, MAX_N));
+        let counts = NGramCounts::new(hypothesis, MAX_N);
+        let hyp = self.tfidf(&counts, |k| {
+            self.ngram_ids.get(&counts.by_first_occurrence[k].0).copied()
+        });
         let mut total = [0.0f64; MAX_N];
         for r in refs {
             let sim = self.similarity(&hyp, r);
@@ -101,35 +145,41 @@ impl CiderD {
         images.par_iter().zip(hypotheses.par_iter()).map(|(&i, h)| self.score(i, h)).collect()
     }
 
-    fn tfidf(&self, counts: &NGramCounts) -> TfIdf {
+    /// The tf-idf vector of a sentence's n-gram counts; `id_of(k)` is the id of its k-th n-gram.
+    fn tfidf(&self, counts: &NGramCounts, id_of: impl Fn(usize) -> Option<NGramId>) -> TfIdf {
         let mut weights = Vec::with_capacity(counts.by_first_occurrence.len());
         let mut norms = [0.0f64; MAX_N];
         let mut length = 0i64;
-        for &(ngram, tf) in &counts.by_first_occurrence {
-            let df = self.document_frequency.get(&ngram).copied().unwrap_or(0).max(1);
-            let weight = tf as f64 * (self.log_images - (df as f64).ln());
+        for (k, &(ngram, tf)) in counts.by_first_occurrence.iter().enumerate() {
+            let id = id_of(k);
+            let idf = id.map_or(self.log_images, |i| self.idf[i as usize]);
+            let weight = tf as f64 * idf;
             let n = order(ngram) - 1;
             norms[n] += c_pow(weight, 2.0); // `pow(vec, 2)` in the official code
             if n == 1 {
                 length += tf as i64;
             }
-            weights.push((ngram, weight));
+            weights.push((id, weight));
         }
         for norm in &mut norms {
             *norm = norm.sqrt();
         }
-        let mut sorted = weights.clone();
-        sorted.sort_unstable_by_key(|&(g, _)| g);
+        let mut sorted: Vec<(NGramId, f64)> =
+            weights.iter().filter_map(|&(id, w)| id.map(|i| (i, w))).collect();
+        sorted.sort_unstable_by_key(|&(i, _)| i);
         TfIdf { weights, starts: counts.starts, sorted, norms, length }
     }
 
     fn similarity(&self, hyp: &TfIdf, reference: &TfIdf) -> [f64; MAX_N] {
         let delta = (hyp.length - reference.length) as f64;
-        let penalty = c_pow(std::f64::consts::E, -c_pow(delta, 2.0) / (2.0 * c_pow(self.sigma, 2.0)));
+        let exponent = -c_pow(delta, 2.0) / (2.0 * c_pow(self.sigma, 2.0));
+        let penalty = c_pow(std::f64::consts::E, exponent); // `np.e ** x`, not exp(x)
         let mut val = [0.0f64; MAX_N];
         for (n, v) in val.iter_mut().enumerate() {
-            for &(ngram, h) in hyp.of_order(n) {
-                let r = reference.weight(ngram);
+            for &(id, h) in hyp.of_order(n) {
+                // An n-gram no reference has weighs 0 in every reference: adds +0.
+                let Some(id) = id else { continue };
+                let r = reference.weight(id);
                 // Python's min(h, r): the first argument unless the second is smaller.
                 *v += if r < h { r } else { h } * r;
             }
@@ -140,28 +190,6 @@ impl CiderD {
         }
         val
     }
-}
-
-/// For each n-gram, the number of images whose references contain it.
-fn document_frequency(counts: &[Vec<NGramCounts>]) -> FxHashMap<NGram, u32> {
-    counts
-        .par_iter()
-        .fold(FxHashMap::default, |mut df, refs| {
-            let distinct: FxHashSet<NGram> =
-                refs.iter().flat_map(|c| c.by_first_occurrence.iter().map(|&(g, _)| g)).collect();
-            for g in distinct {
-                *df.entry(g).or_insert(0) += 1;
-            }
-            df
-        })
-        .reduce(FxHashMap::default, |a, b| {
-            // Fold the smaller table into the larger one.
-            let (mut big, small) = if a.len() >= b.len() { (a, b) } else { (b, a) };
-            for (g, c) in small {
-                *big.entry(g).or_insert(0) += c;
-            }
-            big
-        })
 }
 
 #[cfg(test)]

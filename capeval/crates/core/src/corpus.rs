@@ -116,35 +116,39 @@ pub struct NGramCounts {
 
 impl NGramCounts {
     pub fn new(ids: &[u32], max_n: usize) -> Self {
-        let mut out = Vec::with_capacity(ids.len() * max_n);
+        let mut out: Vec<(NGram, u32)> = Vec::with_capacity(ids.len() * max_n);
         let mut starts = [0usize; MAX_N + 1];
-        let mut scratch: Vec<(NGram, u32)> = Vec::with_capacity(ids.len());
+        // Captions are short: a linear scan of this order's distinct n-grams beats hashing.
+        // Long inputs fall back to an index.
+        const LINEAR_LIMIT: usize = 48;
+        let mut index: FxHashMap<NGram, usize> = FxHashMap::default();
         for n in 1..=max_n {
-            starts[n - 1] = out.len();
-            // Sort (key, position) pairs to group equal n-grams, then restore first-occurrence order.
-            scratch.clear();
-            scratch.extend(ids.windows(n).enumerate().map(|(i, w)| (pack(w), i as u32)));
-            scratch.sort_unstable();
             let first = out.len();
-            let mut i = 0;
-            while i < scratch.len() {
-                let (key, pos) = scratch[i];
-                let mut j = i + 1;
-                while j < scratch.len() && scratch[j].0 == key {
-                    j += 1;
+            starts[n - 1] = first;
+            let linear = ids.len() < LINEAR_LIMIT;
+            index.clear();
+            for w in ids.windows(n) {
+                let key = pack(w);
+                let found = if linear {
+                    out[first..].iter().position(|&(k, _)| k == key).map(|i| first + i)
+                } else {
+                    index.get(&key).copied()
+                };
+                match found {
+                    Some(i) => out[i].1 += 1,
+                    None => {
+                        if !linear {
+                            index.insert(key, out.len());
+                        }
+                        out.push((key, 1));
+                    }
                 }
-                out.push((key, pos, (j - i) as u32));
-                i = j;
             }
-            out[first..].sort_unstable_by_key(|&(_, pos, _)| pos);
         }
         for n in max_n..=MAX_N {
             starts[n] = out.len();
         }
-        Self {
-            by_first_occurrence: out.into_iter().map(|(k, _, c)| (k, c)).collect(),
-            starts,
-        }
+        Self { by_first_occurrence: out, starts }
     }
 
     /// The n-grams of order `n` (1-based) in first-occurrence order.

@@ -1,0 +1,94 @@
+"""The `capeval` command, run as a user runs it: a subprocess with files on disk."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+REFS = EXAMPLES / "captions_val2014_fakecap1000_refs.json"
+RESULTS = EXAMPLES / "results_val2014_fakecap1000.json"
+
+
+def capeval(*args: str, stdin: bytes | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "capeval.cli", *args], input=stdin,
+                          capture_output=True)
+
+
+def test_score_prints_a_table_and_the_signature():
+    out = capeval("score", str(REFS), str(RESULTS))
+    assert out.returncode == 0, out.stderr.decode()
+    text = out.stdout.decode()
+    assert "1000 images scored" in text
+    for name in ("BLEU-1", "BLEU-4", "ROUGE-L", "CIDEr-D"):
+        assert name in text
+    assert "|nimg:1000|" in text and "tok:ptb-corenlp-3.4.1" in text
+
+
+def test_score_json_and_per_image_csv(tmp_path):
+    per_image = tmp_path / "per_image.csv"
+    out = capeval("score", str(REFS), str(RESULTS), "--metrics", "bleu,cider_d", "--json",
+                  "--per-image", str(per_image))
+    assert out.returncode == 0, out.stderr.decode()
+    report = json.loads(out.stdout)
+    assert set(report["scores"]) == {"Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "CIDEr"}
+    assert report["bleu_statistics"]["guess"][0] == report["bleu_statistics"]["testlen"]
+    rows = list(csv.DictReader(per_image.open()))
+    assert len(rows) == 1000 and set(rows[0]) == {"image_id", "BLEU-1", "BLEU-2", "BLEU-3",
+                                                  "BLEU-4", "CIDEr-D"}
+    mean = sum(float(r["CIDEr-D"]) for r in rows) / len(rows)
+    assert mean == pytest.approx(report["scores"]["CIDEr"], rel=1e-12)
+
+
+def test_per_image_json(tmp_path):
+    per_image = tmp_path / "scores.json"
+    assert capeval("score", str(REFS), str(RESULTS), "--per-image", str(per_image)
+                   ).returncode == 0
+    records = json.loads(per_image.read_text())
+    assert records[0]["image_id"] == json.loads(REFS.read_text())["images"][0]["id"]
+
+
+def test_bad_input_exits_2_and_names_the_file_and_the_fix(tmp_path):
+    bad = tmp_path / "results.json"
+    bad.write_text('[{"image_id": 1, "caption": 5}]')
+    out = capeval("score", str(REFS), str(bad))
+    assert out.returncode == 2
+    err = out.stderr.decode()
+    assert str(bad) in err and "results[0]" in err and "Fix:" in err
+
+
+def test_missing_results_need_allow_missing(tmp_path):
+    few = tmp_path / "few.json"
+    few.write_text(json.dumps(json.loads(RESULTS.read_text())[:10]))
+    out = capeval("score", str(REFS), str(few))
+    assert out.returncode == 2 and "--allow-missing" in out.stderr.decode()
+    out = capeval("score", str(REFS), str(few), "--allow-missing")
+    assert out.returncode == 0 and "10 images scored" in out.stdout.decode()
+
+
+def test_unknown_metric_is_bad_input():
+    out = capeval("score", str(REFS), str(RESULTS), "--metrics", "bleu,spice")
+    assert out.returncode == 2 and "spice" in out.stderr.decode()
+
+
+def test_tokenize_reads_stdin_line_by_line():
+    out = capeval("tokenize", stdin="A Dog runs.\nTwo cats, sleeping!\n\n".encode())
+    assert out.returncode == 0
+    assert out.stdout.decode().split("\n") == ["a dog runs", "two cats sleeping", "", ""]
+
+
+def test_tokenize_rejects_non_utf8():
+    out = capeval("tokenize", stdin=b"caf\xe9\n")
+    assert out.returncode == 2 and "UTF-8" in out.stderr.decode()
+
+
+def test_help_explains_the_commands():
+    out = capeval("score", "--help")
+    assert out.returncode == 0
+    text = out.stdout.decode()
+    assert "--allow-missing" in text and "exit codes" in text and "examples:" in text

@@ -1,0 +1,62 @@
+"""`capeval.compat.COCOEvalCap` as a pycocoevalcap user would call it."""
+
+from __future__ import annotations
+
+import contextlib
+import io as stdio
+from pathlib import Path
+
+import pytest
+from pycocotools.coco import COCO
+
+import capeval
+from capeval.compat import COCOEvalCap
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+REFS = EXAMPLES / "captions_val2014_fakecap1000_refs.json"
+RESULTS = EXAMPLES / "results_val2014_fakecap1000.json"
+
+
+def _quiet(fn):
+    with contextlib.redirect_stdout(stdio.StringIO()) as out:
+        fn()
+    return out.getvalue()
+
+
+def test_drop_in_with_pycocotools_objects():
+    coco = _quiet_load(REFS)
+    coco_res = _quiet_call(lambda: coco.loadRes(str(RESULTS)))
+    coco_eval = COCOEvalCap(coco, coco_res)
+    coco_eval.params["image_id"] = coco_res.getImgIds()
+    printed = _quiet(coco_eval.evaluate)
+    assert "CIDEr: " in printed
+    report = capeval.evaluate(REFS, RESULTS)
+    assert coco_eval.eval == {k: report.scores[k] for k in coco_eval.eval}
+    image = coco_res.getImgIds()[0]
+    assert coco_eval.imgToEval[image]["image_id"] == image
+    assert coco_eval.imgToEval[image]["Bleu_4"] == report.per_image[image]["Bleu_4"]
+    assert len(coco_eval.evalImgs) == 1000
+
+
+def test_drop_in_with_plain_paths_and_a_subset_of_images():
+    coco_eval = COCOEvalCap(str(REFS), str(RESULTS), verbose=False)
+    ids = coco_eval.params["image_id"][:50]
+    coco_eval.params["image_id"] = ids
+    coco_eval.evaluate()
+    assert list(coco_eval.imgToEval) == ids
+
+
+def test_missing_results_raise_a_clear_error():
+    coco_eval = COCOEvalCap(str(REFS), [{"image_id": 262284, "caption": "a dog"}],
+                            verbose=False)
+    with pytest.raises(capeval.CaptionFileError, match="cocoRes.getImgIds"):
+        coco_eval.evaluate()
+
+
+def _quiet_call(fn):
+    with contextlib.redirect_stdout(stdio.StringIO()):
+        return fn()
+
+
+def _quiet_load(path):
+    return _quiet_call(lambda: COCO(str(path)))
