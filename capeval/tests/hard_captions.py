@@ -389,7 +389,7 @@ def _control(rng: random.Random) -> str:
     r = rng.random()
     if r < 0.3:  # instead of a space
         i = rng.randrange(1, len(words))
-        return " ".join(words[:i - 1] + [words[i - 1] + ch + words[i]] + words[i + 1:])
+        return " ".join([*words[: i - 1], words[i - 1] + ch + words[i], *words[i + 1 :]])
     if r < 0.55:  # inside a word
         i = rng.randrange(len(words))
         w = words[i]

@@ -19,9 +19,10 @@ from pycocoevalcap.tokenizer.ptbtokenizer import PUNCTUATIONS
 OFFICIAL_DIR = Path(ptbtokenizer.__file__).parent.parent
 CORENLP_JAR = OFFICIAL_DIR / "tokenizer" / "stanford-corenlp-3.4.1.jar"
 
-# Characters that make the official tokenizer emit extra lines (and so shift every later
-# caption onto the wrong image). capeval maps them to a space; the oracle must get the
-# same spaces, or its answer for everything after them is meaningless.
+# Characters capeval maps to a space. All but \x85 make the official tokenizer emit extra
+# lines (and so shift every later caption onto the wrong image); \x85 it reads as an
+# ellipsis, which the wrapper drops, so a space gives the same tokens. The oracle gets the
+# same spaces, or its answer for everything after them would be meaningless.
 LINE_BREAKING = "\r\x0b\x0c\u2028\u2029\x85"
 
 
@@ -29,8 +30,16 @@ def java_available() -> bool:
     return shutil.which("java") is not None
 
 
-def raw_ptb_lines(text_lines: list[str]) -> list[str]:
-    """Raw `PTBTokenizer -preserveLines -lowerCase` output, one line per input line."""
+def prepare(caption: str) -> str:
+    """The caption as the oracle hands it to the jar: line breaks of any kind become spaces."""
+    caption = caption.replace("\n", " ")
+    for ch in LINE_BREAKING:
+        caption = caption.replace(ch, " ")
+    return caption
+
+
+def _run_jar(text_lines: list[str]) -> list[str]:
+    """All output lines of `PTBTokenizer -preserveLines -lowerCase` on ``text_lines``."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "captions.txt"
         path.write_bytes("\n".join(text_lines).encode())
@@ -39,30 +48,83 @@ def raw_ptb_lines(text_lines: list[str]) -> list[str]:
              "-preserveLines", "-lowerCase", str(path)],
             check=True, capture_output=True, env={**os.environ, "LC_ALL": "C.UTF-8"},
         ).stdout.decode()
-    lines = out.split("\n")
-    # The jar ends its output with a newline; the wrapper zips and so ignores extra lines.
-    if len(lines) < len(text_lines):
-        raise RuntimeError(f"official tokenizer returned {len(lines)} lines for {len(text_lines)}")
-    return lines[: len(text_lines)]
+    return out.split("\n")
+
+
+def _lines_up(text_lines: list[str], out: list[str]) -> bool:
+    # The jar writes one line per input line, joined by "\n" (no newline after the last
+    # one when the input has none); tolerate a trailing newline all the same.
+    n = len(text_lines)
+    return len(out) == n or (len(out) == n + 1 and out[-1] == "")
+
+
+def raw_lines(text_lines: list[str], *, locate: bool = True) -> list[str]:
+    """Raw jar output, exactly one line per input line, or RuntimeError.
+
+    On a mismatch with ``locate`` (the default), the input is bisected (more JVM runs) to
+    name the lines that break the alignment.
+    """
+    out = _run_jar(text_lines)
+    if _lines_up(text_lines, out):
+        return [*out, ""][: len(text_lines)]
+    culprits = _locate(text_lines, [64]) if locate else []
+    raise RuntimeError(
+        f"official tokenizer returned {len(out)} lines for {len(text_lines)}; "
+        f"lines that do not map to one line: {culprits[:20]!r}"
+    )
+
+
+def _locate(text_lines: list[str], budget: list[int]) -> list[str]:
+    """Lines that break the alignment, by bisection, within ``budget[0]`` JVM runs."""
+    if not text_lines or budget[0] <= 0:
+        return []
+    budget[0] -= 1
+    if _lines_up(text_lines, _run_jar(text_lines)):
+        return []
+    if len(text_lines) == 1:
+        return list(text_lines)
+    mid = len(text_lines) // 2
+    return _locate(text_lines[:mid], budget) + _locate(text_lines[mid:], budget)
+
+
+def strip_punctuation(line: str) -> str:
+    """pycocoevalcap's wrapper on one output line of the jar."""
+    return " ".join(w for w in line.rstrip().split(" ") if w not in PUNCTUATIONS)
 
 
 def official_tokenize(captions: list[str]) -> list[str]:
     """What pycocoevalcap's PTBTokenizer wrapper returns for each caption, in order.
 
-    Captions are prepared as the wrapper does (only ``\\n`` replaced by a space), except
-    that the line-breaking characters above also become spaces, as capeval documents.
-    Raises if the jar's output does not line up with the input.
+    Captions are prepared as the wrapper does (``\\n`` replaced by a space), except that
+    the line-breaking characters above also become spaces, as capeval documents. One JVM
+    run; raises if the jar's output does not map one line to one caption.
+
+    The jar's lookahead crosses lines (a caption's last token can depend on the first
+    word of the next caption), so tokenize references and results in separate calls, in
+    image order, as the official wrapper does.
     """
-    prepared = []
-    for caption in captions:
-        caption = caption.replace("\n", " ")
-        for ch in LINE_BREAKING:
-            caption = caption.replace(ch, " ")
-        prepared.append(caption)
-    lines = raw_ptb_lines(prepared)
-    return [
-        " ".join(w for w in line.rstrip().split(" ") if w not in PUNCTUATIONS) for line in lines
-    ]
+    return [strip_punctuation(line) for line in raw_lines([prepare(c) for c in captions])]
+
+
+# A plain lowercase line after every segment of a batch: the jar's lookahead reads across
+# lines (a caption's last token can depend on the first word of the next caption), so
+# segments are fenced off to see the same neighbour wherever they sit in a batch.
+SEGMENT_FENCE = "fence"
+
+
+def fence_segments(segments: dict[str, list[str]]) -> tuple[list[str], dict[str, slice]]:
+    """One flat batch of all segments, each followed by ``SEGMENT_FENCE``, and their slices.
+
+    Tokenize the flat batch (ours and the official, same list), then cut each segment's
+    answers out with its slice.
+    """
+    batch: list[str] = []
+    where: dict[str, slice] = {}
+    for name, captions in segments.items():
+        where[name] = slice(len(batch), len(batch) + len(captions))
+        batch.extend(captions)
+        batch.append(SEGMENT_FENCE)
+    return batch, where
 
 
 def official_scores(gts: dict, res: dict, metrics=("bleu", "rouge", "cider")) -> dict:

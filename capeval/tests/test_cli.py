@@ -77,7 +77,7 @@ def test_unknown_metric_is_bad_input():
 
 
 def test_tokenize_reads_stdin_line_by_line():
-    out = capeval("tokenize", stdin="A Dog runs.\nTwo cats, sleeping!\n\n".encode())
+    out = capeval("tokenize", stdin=b"A Dog runs.\nTwo cats, sleeping!\n\n")
     assert out.returncode == 0
     assert out.stdout.decode().split("\n") == ["a dog runs", "two cats sleeping", "", ""]
 

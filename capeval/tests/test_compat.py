@@ -7,10 +7,10 @@ import io as stdio
 from pathlib import Path
 
 import pytest
+from capeval.compat import COCOEvalCap
 from pycocotools.coco import COCO
 
 import capeval
-from capeval.compat import COCOEvalCap
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 REFS = EXAMPLES / "captions_val2014_fakecap1000_refs.json"
@@ -49,7 +49,7 @@ def test_drop_in_with_plain_paths_and_a_subset_of_images():
 def test_missing_results_raise_a_clear_error():
     coco_eval = COCOEvalCap(str(REFS), [{"image_id": 262284, "caption": "a dog"}],
                             verbose=False)
-    with pytest.raises(capeval.CaptionFileError, match="cocoRes.getImgIds"):
+    with pytest.raises(capeval.CaptionFileError, match=r"cocoRes\.getImgIds"):
         coco_eval.evaluate()
 
 

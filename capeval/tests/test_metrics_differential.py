@@ -57,7 +57,7 @@ def _params(names):
 
 
 @pytest.fixture(scope="module")
-def official_runs(coco_data_dir, require_official):
+def official_runs(coco_data_dir, java_available):
     """Per data set: the matched ids, official tokens and official scores (cached)."""
     import oracle
 
@@ -69,11 +69,12 @@ def official_runs(coco_data_dir, require_official):
             refs = io.load_references(coco_data_dir / refs_file)
             res = io.load_results(coco_data_dir / res_file)
             ids = io.match(refs, res, allow_missing=partial)
-            flat = [c for i in ids for c in refs[i]]
-            tokens = oracle.official_tokenize(flat + [res[i] for i in ids])
-            it = iter(tokens)
+            # Separate runs for references and results, in image order, as the official
+            # wrapper does: the jar's lookahead crosses caption boundaries.
+            it = iter(oracle.official_tokenize([c for i in ids for c in refs[i]]))
             gts = {i: [next(it) for _ in refs[i]] for i in ids}
-            hyp = {i: [next(it)] for i in ids}
+            hyps = oracle.official_tokenize([res[i] for i in ids])
+            hyp = {i: [h] for i, h in zip(ids, hyps, strict=True)}
             cache[name] = (ids, gts, hyp, oracle.official_scores(gts, hyp))
         return cache[name]
 

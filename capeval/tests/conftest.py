@@ -1,0 +1,67 @@
+"""Shared fixtures: the COCO val2014 data and the official tool as an oracle.
+
+Both skip where their prerequisite is missing (no data, no Java, no pycocoevalcap), so a
+plain ``pytest`` passes on a machine without them; under CI (env ``CI`` set) a missing
+prerequisite fails instead, so the differential tests can never silently stop running.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_COCO_DATA = REPO_ROOT.parent / "shared" / "data" / "coco-val2014"
+DEFAULT_OFFICIAL_OUTPUTS = REPO_ROOT.parent / "shared" / "reference" / "official-outputs"
+
+
+def _missing(reason: str):
+    """Skip locally; fail loudly under CI, where every differential test must run."""
+    if os.environ.get("CI"):
+        pytest.fail(f"{reason} (CI is set, so this is an error, not a skip)", pytrace=False)
+    pytest.skip(reason)
+
+
+@pytest.fixture(scope="session")
+def coco_data_dir() -> Path:
+    """Folder of the COCO val2014 caption files (``CAPEVAL_COCO_DATA`` or shared/data)."""
+    path = Path(os.environ.get("CAPEVAL_COCO_DATA", DEFAULT_COCO_DATA))
+    if not (path / "captions_val2014.json").is_file():
+        _missing(f"COCO val2014 data not found at {path} (set CAPEVAL_COCO_DATA)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def official_outputs_dir() -> Path:
+    """Folder of recorded official outputs (``CAPEVAL_OFFICIAL_OUTPUTS`` or shared/reference)."""
+    path = Path(os.environ.get("CAPEVAL_OFFICIAL_OUTPUTS", DEFAULT_OFFICIAL_OUTPUTS))
+    if not (path / "ptb_edge_cases.jsonl").is_file():
+        _missing(f"recorded official outputs not found at {path}")
+    return path
+
+
+@pytest.fixture(scope="session")
+def java_available() -> bool:
+    """True when Java and pycocoevalcap are both there; skips (or fails under CI) if not."""
+    if shutil.which("java") is None:
+        _missing("java is not on PATH: the official tokenizer cannot run")
+    if importlib.util.find_spec("pycocoevalcap") is None:
+        _missing("pycocoevalcap is not installed: the official tokenizer is missing")
+    return True
+
+
+@pytest.fixture(scope="session")
+def official(java_available) -> Callable[[list[str]], list[str]]:
+    """The official wrapper's tokenization, ``list[str] -> list[str]``, one JVM per call.
+
+    Strictly aligned (see ``oracle.official_tokenize``); call it once per module
+    on a whole batch, not once per caption.
+    """
+    from oracle import official_tokenize
+
+    return official_tokenize
