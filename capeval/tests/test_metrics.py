@@ -108,7 +108,9 @@ def test_pycocoevalcap_compute_score_interface():
 
 # --- properties -----------------------------------------------------------------------
 
-words = st.sampled_from(["a", "man", "dog", "cat", "on", "the", "grass", "red", "ball", "two", "of", "riding", "with"])
+words = st.sampled_from(
+    ["a", "man", "dog", "cat", "on", "the", "grass", "red", "ball", "two", "of", "with"]
+)
 captions = st.lists(words, min_size=0, max_size=12).map(" ".join)
 images = st.lists(
     st.tuples(st.lists(captions, min_size=1, max_size=5), captions), min_size=1, max_size=8

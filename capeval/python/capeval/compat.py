@@ -31,7 +31,7 @@ METHODS = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "ROUGE_L", "CIDEr")
 class COCOEvalCap:
     """Evaluate `cocoRes` (results) against `coco` (references) like pycocoevalcap."""
 
-    def __init__(self, coco: Any, cocoRes: Any, *, verbose: bool = True) -> None:  # noqa: N803
+    def __init__(self, coco: Any, cocoRes: Any, *, verbose: bool = True) -> None:
         self.coco = coco
         self.cocoRes = cocoRes
         self.verbose = verbose

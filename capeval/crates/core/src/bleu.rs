@@ -26,24 +26,30 @@ pub struct BleuStats {
 impl BleuStats {
     /// Statistics of one hypothesis against its references, all as token id sequences.
     pub fn of_image(hyp: &[u32], refs: &[Vec<u32>], max_n: usize) -> Self {
+        let refs: Vec<NGramCounts> = refs.iter().map(|r| NGramCounts::new(r, max_n)).collect();
+        Self::of_counts(&NGramCounts::new(hyp, max_n), &refs, max_n)
+    }
+
+    /// Statistics of one hypothesis against its references, from their n-gram counts.
+    pub fn of_counts(hyp: &NGramCounts, refs: &[NGramCounts], max_n: usize) -> Self {
         let mut max_ref_counts: FxHashMap<NGram, u32> = FxHashMap::default();
         for r in refs {
-            for &(ngram, count) in &NGramCounts::new(r, max_n).by_first_occurrence {
+            for &(ngram, count) in &r.by_first_occurrence {
                 let slot = max_ref_counts.entry(ngram).or_insert(0);
                 *slot = (*slot).max(count);
             }
         }
-        let testlen = hyp.len() as u64;
+        let testlen = hyp.num_tokens() as u64;
         let reflen = refs
             .iter()
-            .map(|r| r.len() as u64)
+            .map(|r| r.num_tokens() as u64)
             .min_by_key(|&l| (l.abs_diff(testlen), l))
             .expect("BLEU needs at least one reference");
         let mut stats = BleuStats { testlen, reflen, ..Default::default() };
         for n in 1..=max_n {
             stats.guess[n - 1] = (testlen + 1).saturating_sub(n as u64);
         }
-        for &(ngram, count) in &NGramCounts::new(hyp, max_n).by_first_occurrence {
+        for &(ngram, count) in &hyp.by_first_occurrence {
             let clip = max_ref_counts.get(&ngram).copied().unwrap_or(0);
             stats.correct[crate::corpus::order(ngram) - 1] += count.min(clip) as u64;
         }

@@ -21,29 +21,35 @@ pub const SIGMA: f64 = 6.0;
 /// Dense id of an n-gram that occurs in the reference corpus.
 type NGramId = u32;
 
-/// tf-idf vector of one sentence, split by n-gram order.
+/// A reference's tf-idf vector: weights sorted by n-gram id for lookups, and the per-order
+/// norms and bigram count the similarity needs.
 #[derive(Debug, Clone)]
-struct TfIdf {
-    /// (n-gram id, weight) in first-occurrence order within each order, orders ascending;
-    /// `None` for a hypothesis n-gram no reference has.
-    weights: Vec<(Option<NGramId>, f64)>,
-    /// Where each order starts in `weights`.
-    starts: [usize; MAX_N + 1],
-    /// The known entries sorted by id, for lookups.
-    sorted: Vec<(NGramId, f64)>,
+struct ReferenceVector {
+    weights: Vec<(NGramId, f64)>,
     norms: [f64; MAX_N],
     /// Number of bigrams: what the official length penalty compares.
     length: i64,
 }
 
-impl TfIdf {
+impl ReferenceVector {
     fn weight(&self, id: NGramId) -> f64 {
-        match self.sorted.binary_search_by_key(&id, |&(g, _)| g) {
-            Ok(i) => self.sorted[i].1,
+        match self.weights.binary_search_by_key(&id, |&(g, _)| g) {
+            Ok(i) => self.weights[i].1,
             Err(_) => 0.0,
         }
     }
+}
 
+/// A hypothesis' tf-idf vector in first-occurrence order (as the official dicts iterate);
+/// `None` marks an n-gram no reference has.
+struct HypothesisVector {
+    weights: Vec<(Option<NGramId>, f64)>,
+    starts: [usize; MAX_N + 1],
+    norms: [f64; MAX_N],
+    length: i64,
+}
+
+impl HypothesisVector {
     fn of_order(&self, n: usize) -> &[(Option<NGramId>, f64)] {
         &self.weights[self.starts[n]..self.starts[n + 1]]
     }
@@ -53,14 +59,16 @@ impl TfIdf {
 #[derive(Debug, Clone)]
 pub struct CiderD {
     sigma: f64,
-    /// `log(number of images)`: the idf of an n-gram no reference has.
-    log_images: f64,
     /// Every reference n-gram, numbered densely.
     ngram_ids: FxHashMap<NGram, NGramId>,
-    /// `log_images - log(max(1, document frequency))`, by n-gram id.
-    idf: Vec<f64>,
+    /// Document frequency by n-gram id: the number of images whose references have it.
+    document_frequency: Vec<u32>,
+    /// By document frequency: the official idf `log(N) - log(max(1, df))` and its `pow(., 2)`.
+    /// Index 0 (an n-gram no reference has) equals index 1, as `max(1, df)` makes it.
+    idf_by_df: Vec<f64>,
+    idf_squared_by_df: Vec<f64>,
     /// Per image, the tf-idf vectors of its references.
-    references: Vec<Vec<TfIdf>>,
+    references: Vec<Vec<ReferenceVector>>,
 }
 
 impl CiderD {
@@ -71,6 +79,11 @@ impl CiderD {
             .par_iter()
             .map(|refs| refs.iter().map(|r| NGramCounts::new(r, MAX_N)).collect())
             .collect();
+        Self::from_counts(&counts, sigma)
+    }
+
+    /// Build from the n-gram counts of each image's references.
+    pub fn from_counts(counts: &[Vec<NGramCounts>], sigma: f64) -> Self {
         // Number the n-grams and count, per n-gram, the images whose references have it.
         let mut ngram_ids: FxHashMap<NGram, NGramId> = FxHashMap::default();
         let mut document_frequency: Vec<u32> = Vec::new();
@@ -101,15 +114,24 @@ impl CiderD {
                     .collect()
             })
             .collect();
-        let log_images = (references.len() as f64).ln();
-        // As the official `ref_len - np.log(max(1.0, df))`.
-        let idf = document_frequency.iter().map(|&df| log_images - (df.max(1) as f64).ln()).collect();
-        let mut scorer = CiderD { sigma, log_images, ngram_ids, idf, references: Vec::new() };
+        // `ref_len = np.log(float(len(crefs)))`; idf = ref_len - np.log(max(1.0, df)).
+        let log_images = (counts.len() as f64).ln();
+        let idf_by_df: Vec<f64> =
+            (0..=counts.len()).map(|df| log_images - (df.max(1) as f64).ln()).collect();
+        let idf_squared_by_df = idf_by_df.iter().map(|&w| c_pow(w, 2.0)).collect();
+        let mut scorer = CiderD {
+            sigma,
+            ngram_ids,
+            document_frequency,
+            idf_by_df,
+            idf_squared_by_df,
+            references: Vec::new(),
+        };
         scorer.references = counts
             .par_iter()
             .zip(ids.par_iter())
             .map(|(refs, ids)| {
-                refs.iter().zip(ids).map(|(c, i)| scorer.tfidf(c, |k| Some(i[k]))).collect()
+                refs.iter().zip(ids).map(|(c, i)| scorer.reference_vector(c, i)).collect()
             })
             .collect();
         scorer
@@ -121,12 +143,14 @@ impl CiderD {
 
     /// CIDEr-D of one hypothesis (token ids) against the references of image `image`.
     pub fn score(&self, image: usize, hypothesis: &[u32]) -> f64 {
+        self.score_counts(image, &NGramCounts::new(hypothesis, MAX_N))
+    }
+
+    /// CIDEr-D of one hypothesis, given its n-gram counts, against image `image`.
+    pub fn score_counts(&self, image: usize, hypothesis: &NGramCounts) -> f64 {
         let refs = &self.references[image];
         assert!(!refs.is_empty(), "CIDEr-D needs at least one reference for image {image}");
-        let counts = NGramCounts::new(hypothesis, MAX_N);
-        let hyp = self.tfidf(&counts, |k| {
-            self.ngram_ids.get(&counts.by_first_occurrence[k].0).copied()
-        });
+        let hyp = self.hypothesis_vector(hypothesis);
         let mut total = [0.0f64; MAX_N];
         for r in refs {
             let sim = self.similarity(&hyp, r);
@@ -145,17 +169,25 @@ impl CiderD {
         images.par_iter().zip(hypotheses.par_iter()).map(|(&i, h)| self.score(i, h)).collect()
     }
 
-    /// The tf-idf vector of a sentence's n-gram counts; `id_of(k)` is the id of its k-th n-gram.
-    fn tfidf(&self, counts: &NGramCounts, id_of: impl Fn(usize) -> Option<NGramId>) -> TfIdf {
-        let mut weights = Vec::with_capacity(counts.by_first_occurrence.len());
+    /// Weight `tf * idf` of an n-gram with document frequency `df`, and its `pow(., 2)`.
+    fn weight_and_square(&self, tf: u32, df: usize) -> (f64, f64) {
+        if tf == 1 {
+            (self.idf_by_df[df], self.idf_squared_by_df[df])
+        } else {
+            let w = tf as f64 * self.idf_by_df[df];
+            (w, c_pow(w, 2.0)) // `pow(vec, 2)` in the official code
+        }
+    }
+
+    fn reference_vector(&self, counts: &NGramCounts, ids: &[NGramId]) -> ReferenceVector {
+        let mut weights = Vec::with_capacity(ids.len());
         let mut norms = [0.0f64; MAX_N];
         let mut length = 0i64;
-        for (k, &(ngram, tf)) in counts.by_first_occurrence.iter().enumerate() {
-            let id = id_of(k);
-            let idf = id.map_or(self.log_images, |i| self.idf[i as usize]);
-            let weight = tf as f64 * idf;
+        for (&(ngram, tf), &id) in counts.by_first_occurrence.iter().zip(ids) {
+            let df = self.document_frequency[id as usize] as usize;
+            let (weight, square) = self.weight_and_square(tf, df);
             let n = order(ngram) - 1;
-            norms[n] += c_pow(weight, 2.0); // `pow(vec, 2)` in the official code
+            norms[n] += square;
             if n == 1 {
                 length += tf as i64;
             }
@@ -164,13 +196,32 @@ impl CiderD {
         for norm in &mut norms {
             *norm = norm.sqrt();
         }
-        let mut sorted: Vec<(NGramId, f64)> =
-            weights.iter().filter_map(|&(id, w)| id.map(|i| (i, w))).collect();
-        sorted.sort_unstable_by_key(|&(i, _)| i);
-        TfIdf { weights, starts: counts.starts, sorted, norms, length }
+        weights.sort_unstable_by_key(|&(i, _)| i);
+        ReferenceVector { weights, norms, length }
     }
 
-    fn similarity(&self, hyp: &TfIdf, reference: &TfIdf) -> [f64; MAX_N] {
+    fn hypothesis_vector(&self, counts: &NGramCounts) -> HypothesisVector {
+        let mut weights = Vec::with_capacity(counts.by_first_occurrence.len());
+        let mut norms = [0.0f64; MAX_N];
+        let mut length = 0i64;
+        for &(ngram, tf) in &counts.by_first_occurrence {
+            let id = self.ngram_ids.get(&ngram).copied();
+            let df = id.map_or(0, |i| self.document_frequency[i as usize] as usize);
+            let (weight, square) = self.weight_and_square(tf, df);
+            let n = order(ngram) - 1;
+            norms[n] += square;
+            if n == 1 {
+                length += tf as i64;
+            }
+            weights.push((id, weight));
+        }
+        for norm in &mut norms {
+            *norm = norm.sqrt();
+        }
+        HypothesisVector { weights, starts: counts.starts, norms, length }
+    }
+
+    fn similarity(&self, hyp: &HypothesisVector, reference: &ReferenceVector) -> [f64; MAX_N] {
         let delta = (hyp.length - reference.length) as f64;
         let exponent = -c_pow(delta, 2.0) / (2.0 * c_pow(self.sigma, 2.0));
         let penalty = c_pow(std::f64::consts::E, exponent); // `np.e ** x`, not exp(x)

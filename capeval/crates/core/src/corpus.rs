@@ -151,6 +151,11 @@ impl NGramCounts {
         Self { by_first_occurrence: out, starts }
     }
 
+    /// Number of tokens of the sentence (the sum of its unigram counts).
+    pub fn num_tokens(&self) -> usize {
+        self.of_order(1).iter().map(|&(_, c)| c as usize).sum()
+    }
+
     /// The n-grams of order `n` (1-based) in first-occurrence order.
     pub fn of_order(&self, n: usize) -> &[(NGram, u32)] {
         &self.by_first_occurrence[self.starts[n - 1]..self.starts[n]]

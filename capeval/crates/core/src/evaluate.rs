@@ -3,7 +3,7 @@
 
 use crate::bleu::{self, BleuStats};
 use crate::cider::{CiderD, SIGMA};
-use crate::corpus::{Vocab, MAX_N};
+use crate::corpus::{NGramCounts, Vocab, MAX_N};
 use crate::numeric::numpy_mean;
 use crate::{ptb, rouge};
 use rayon::prelude::*;
@@ -72,12 +72,23 @@ pub fn evaluate(
         .collect();
     let hyp_ids: Vec<Vec<u32>> = hyps.par_iter().map(|h| vocab.lookup_caption(h)).collect();
 
+    // Counted once, shared by BLEU and CIDEr-D.
+    let (ref_counts, hyp_counts): (Vec<Vec<NGramCounts>>, Vec<NGramCounts>) = rayon::join(
+        || {
+            ref_ids
+                .par_iter()
+                .map(|rs| rs.iter().map(|r| NGramCounts::new(r, MAX_N)).collect())
+                .collect()
+        },
+        || hyp_ids.par_iter().map(|h| NGramCounts::new(h, MAX_N)).collect(),
+    );
+
     let mut out = Evaluation::default();
     if metrics.bleu {
-        let per_image_stats: Vec<BleuStats> = hyp_ids
+        let per_image_stats: Vec<BleuStats> = hyp_counts
             .par_iter()
-            .zip(ref_ids.par_iter())
-            .map(|(h, rs)| BleuStats::of_image(h, rs, MAX_N))
+            .zip(ref_counts.par_iter())
+            .map(|(h, rs)| BleuStats::of_counts(h, rs, MAX_N))
             .collect();
         let per_image = per_image_stats.iter().map(|s| s.scores(MAX_N)).collect();
         let (corpus, totals) = bleu::corpus(&per_image_stats, MAX_N);
@@ -95,9 +106,12 @@ pub fn evaluate(
         out.rouge_l = Some(MeanScore { corpus: numpy_mean(&per_image), per_image });
     }
     if metrics.cider_d {
-        let scorer = CiderD::new(&ref_ids, SIGMA);
-        let images: Vec<usize> = (0..hyp_ids.len()).collect();
-        let per_image = scorer.score_many(&images, &hyp_ids);
+        let scorer = CiderD::from_counts(&ref_counts, SIGMA);
+        let per_image: Vec<f64> = hyp_counts
+            .par_iter()
+            .enumerate()
+            .map(|(image, h)| scorer.score_counts(image, h))
+            .collect();
         out.cider_d = Some(MeanScore { corpus: numpy_mean(&per_image), per_image });
     }
     out

@@ -527,8 +527,14 @@ const REAL: &[(&str, &str)] = &[
 
 /// The whole official edge-case file (ptb_edge_cases.jsonl), in order, as one batch.
 const EDGE: &[(&str, &str)] = &[
-    ("A dog (brown) on the grass.", "a dog -lrb- brown -rrb- on the grass"),
-    ("A [red] {blue} <green> sign", "a -lsb- red -rsb- -lcb- blue -rcb- <green> sign"),
+    (
+        "A dog (brown) on the grass.",
+        "a dog -lrb- brown -rrb- on the grass",
+    ),
+    (
+        "A [red] {blue} <green> sign",
+        "a -lsb- red -rsb- -lcb- blue -rcb- <green> sign",
+    ),
     ("", ""),
     ("   ", ""),
     (".", ""),
@@ -540,8 +546,14 @@ const EDGE: &[(&str, &str)] = &[
     ("a\u{b}b", "a b"),
     ("a\u{9}b", "a b"),
     ("He said \"hi\" to me", "he said hi to me"),
-    ("don't it's dogs' cannot gonna wanna gimme", "do n't it 's dogs can not gon na wan na gim me"),
-    ("A caf\u{e9} na\u{ef}ve r\u{e9}sum\u{e9}", "a caf\u{e9} na\u{ef}ve r\u{e9}sum\u{e9}"),
+    (
+        "don't it's dogs' cannot gonna wanna gimme",
+        "do n't it 's dogs can not gon na wan na gim me",
+    ),
+    (
+        "A caf\u{e9} na\u{ef}ve r\u{e9}sum\u{e9}",
+        "a caf\u{e9} na\u{ef}ve r\u{e9}sum\u{e9}",
+    ),
     ("a dog \u{1f436} here", "a dog here"),
     ("3 1/2 cups", "3\u{a0}1/2 cups"),
     ("1,000 people $5 5% 3.5", "1,000 people $ 5 5 % 3.5"),
@@ -549,7 +561,10 @@ const EDGE: &[(&str, &str)] = &[
     ("well-known -- \u{2014} \u{2013} -", "well-known"),
     ("wait... what\u{2026} ok", "wait what ok"),
     ("Tom & Jerry &amp; <b>", "tom & jerry & <b>"),
-    ("www.google.com a@b.com http://x.org/a", "www.google.com a@b.com http://x.org/a"),
+    (
+        "www.google.com a@b.com http://x.org/a",
+        "www.google.com a@b.com http://x.org/a",
+    ),
     ("and/or", "and/or"),
     (":) :-) ;)", ":-rrb- :--rrb- ;-rrb-"),
     ("A DOG IN THE PARK", "a dog in the park"),
@@ -560,15 +575,24 @@ const EDGE: &[(&str, &str)] = &[
     ("\u{feff}a dog", "a dog"),
     ("a\u{ad}b", "ab"),
     ("\u{fb01}ne ligature", "\u{fb01}ne ligature"),
-    ("\u{2019}quoted\u{2019} \u{201c}double\u{201d} \u{2018}single\u{2019}", "quoted double single"),
+    (
+        "\u{2019}quoted\u{2019} \u{201c}double\u{201d} \u{2018}single\u{2019}",
+        "quoted double single",
+    ),
     ("`backtick' ''two''", "backtick two"),
-    ("I'm we're they'll he'd you've", "i 'm we 're they 'll he 'd you 've"),
+    (
+        "I'm we're they'll he'd you've",
+        "i 'm we 're they 'll he 'd you 've",
+    ),
     ("o'clock rock'n'roll", "o'clock rock 'n' roll"),
     ("Nov. 5th 1990's 80s", "nov. 5th 1990 's 80s"),
     ("a---b", "a b"),
     ("x * y = z ^ 2", "x * y = z ^ 2"),
     ("100\u{b0}F \u{bd} \u{bc}", "100 \u{b0} f 1/2 1/4"),
-    ("\u{65e5}\u{672c}\u{8a9e} \u{4e2d}\u{6587}", "\u{65e5}\u{672c}\u{8a9e} \u{4e2d}\u{6587}"),
+    (
+        "\u{65e5}\u{672c}\u{8a9e} \u{4e2d}\u{6587}",
+        "\u{65e5}\u{672c}\u{8a9e} \u{4e2d}\u{6587}",
+    ),
     ("a_b a|b a~b a\\b", "a_b a | b a ~ b a \\ b"),
     ("a\u{0}b", "a b"),
     ("a\u{1}b", "a b"),
@@ -623,7 +647,10 @@ const EDGE: &[(&str, &str)] = &[
     ("na\u{ef}ve", "na\u{ef}ve"),
     ("\u{e9}\u{301}", "\u{e9}\u{301}"),
     ("cafe\u{301}", "cafe\u{301}"),
-    ("\u{ff46}\u{ff55}\u{ff4c}\u{ff4c}\u{ff57}\u{ff49}\u{ff44}\u{ff54}\u{ff48}", "\u{ff46}\u{ff55}\u{ff4c}\u{ff4c}\u{ff57}\u{ff49}\u{ff44}\u{ff54}\u{ff48}"),
+    (
+        "\u{ff46}\u{ff55}\u{ff4c}\u{ff4c}\u{ff57}\u{ff49}\u{ff44}\u{ff54}\u{ff48}",
+        "\u{ff46}\u{ff55}\u{ff4c}\u{ff4c}\u{ff57}\u{ff49}\u{ff44}\u{ff54}\u{ff48}",
+    ),
     ("ALL CAPS SHOUTING", "all caps shouting"),
     ("\u{130}stanbul", "i\u{307}stanbul"),
     ("\u{df} STRASSE", "\u{df} strasse"),
@@ -646,12 +673,21 @@ const EDGE: &[(&str, &str)] = &[
     ("'80s", "'80s"),
     ("the '80s", "the '80s"),
     ("dogs ' toys", "dogs toys"),
-    ("colour favourite centre grey theatre realise", "colour favourite centre grey theatre realise"),
-    ("\u{a3}5 \u{20ac}5 \u{a5}5 5\u{a2} \u{20b9}5", "# 5 $ 5 \u{a5} 5 5 cents 5"),
+    (
+        "colour favourite centre grey theatre realise",
+        "colour favourite centre grey theatre realise",
+    ),
+    (
+        "\u{a3}5 \u{20ac}5 \u{a5}5 5\u{a2} \u{20b9}5",
+        "# 5 $ 5 \u{a5} 5 5 cents 5",
+    ),
     ("(555) 123-4567", "-lrb-555-rrb-\u{a0}123-4567"),
     ("555-123-4567", "555-123-4567"),
     ("a \u{2010} b \u{2011} c", "a b c"),
-    ("a\u{2013}b a\u{2014}b a\u{2012}b a\u{2015}b", "a b a b a b a b"),
+    (
+        "a\u{2013}b a\u{2014}b a\u{2012}b a\u{2015}b",
+        "a b a b a b a b",
+    ),
     ("a\u{2026}", "a"),
     ("a . . . b", "a b"),
     ("a .. b", "a b"),
@@ -717,7 +753,12 @@ fn real_captions() {
             bad.push(format!("{cap:?}\n  exp {exp:?}\n  got {got:?}"));
         }
     }
-    assert!(bad.is_empty(), "{} mismatches:\n{}", bad.len(), bad.join("\n"));
+    assert!(
+        bad.is_empty(),
+        "{} mismatches:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
 }
 
 #[test]
@@ -730,27 +771,48 @@ fn edge_case_file_as_one_batch() {
             bad.push(format!("{cap:?}\n  exp {exp:?}\n  got {:?}", got[k]));
         }
     }
-    assert!(bad.is_empty(), "{} mismatches:\n{}", bad.len(), bad.join("\n"));
+    assert!(
+        bad.is_empty(),
+        "{} mismatches:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
 }
 
 #[test]
 fn look_ahead_across_lines() {
     // A capital letter's period is split off before a line starting with a sentence starter.
-    assert_eq!(tokenize_with_next("the new Wii U.", Some("A dog")), "the new wii u");
-    assert_eq!(tokenize_with_next("the new Wii U.", Some("dogs")), "the new wii u.");
+    assert_eq!(
+        tokenize_with_next("the new Wii U.", Some("A dog")),
+        "the new wii u"
+    );
+    assert_eq!(
+        tokenize_with_next("the new Wii U.", Some("dogs")),
+        "the new wii u."
+    );
     assert_eq!(tokenize("the new Wii U."), "the new wii u.");
     // `fig.` keeps its period before a digit, even on the next line.
     assert_eq!(tokenize_with_next("see fig.", Some("5 apples")), "see fig.");
     assert_eq!(tokenize("see fig."), "see fig");
     // Blank lines are skipped when looking ahead.
     let got = tokenize_batch(&["the new Wii U.", "   ", "The cat"]);
-    assert_eq!(got, vec!["the new wii u".to_string(), String::new(), "the cat".to_string()]);
+    assert_eq!(
+        got,
+        vec![
+            "the new wii u".to_string(),
+            String::new(),
+            "the cat".to_string()
+        ]
+    );
 }
 
 #[test]
 fn documented_behaviour() {
     let cases = [
-        ("A dog (brown) on the grass.", "a dog -lrb- brown -rrb- on the grass"),
+        (
+            "A dog (brown) on the grass.",
+            "a dog -lrb- brown -rrb- on the grass",
+        ),
         ("don't it's cannot gonna", "do n't it 's can not gon na"),
         ("3 1/2 cups", "3\u{a0}1/2 cups"),
         ("U.S. a.m. etc. Mr. Smith", "u.s. a.m. etc. mr. smith"),

@@ -14,7 +14,9 @@ mod words;
 use std::cell::RefCell;
 
 /// Tokens pycocoevalcap drops (its list, as it compares after `-lowerCase`).
-const DROPPED: [&str; 13] = ["''", "'", "``", "`", ".", "?", "!", ",", ":", "-", "--", "...", ";"];
+const DROPPED: [&str; 13] = [
+    "''", "'", "``", "`", ".", "?", "!", ",", ":", "-", "--", "...", ";",
+];
 
 thread_local! {
     static SYMS: RefCell<(Vec<u32>, Vec<u32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
@@ -75,6 +77,12 @@ pub fn tokenize_with_next(caption: &str, next: Option<&str>) -> String {
 
 /// Whether the official lexer treats the line as blank (skips it when looking ahead).
 fn is_blank(caption: &str) -> bool {
+    if caption.bytes().any(|b| b.is_ascii_graphic()) {
+        return false;
+    }
+    if caption.is_ascii() {
+        return true;
+    }
     let mut v = Vec::new();
     normalise::normalise(caption, &mut v);
     v.iter().all(|&c| c == ' ' as u32)
