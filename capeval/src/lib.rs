@@ -7,15 +7,17 @@ use capeval_core::bleu::BleuStats;
 use capeval_core::cider::{CiderD, SIGMA};
 use capeval_core::corpus::Vocab;
 use capeval_core::evaluate::{self as core, Metrics};
+use capeval_core::ptb;
 use pyo3::exceptions::{PyKeyError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rustc_hash::FxHashMap;
 
-/// Tokens of each caption as the official PTB tokenizer wrapper returns them, joined by spaces.
+/// Tokens of each caption as the official PTB tokenizer wrapper returns them, joined by
+/// spaces, for the captions as one batch (the official lexer looks across captions).
 #[pyfunction]
 fn tokenize(py: Python<'_>, captions: Vec<String>) -> Vec<String> {
-    py.detach(|| core::tokenize_all(&captions))
+    py.detach(|| ptb::tokenize_batch(&captions))
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict>> {
@@ -122,7 +124,7 @@ impl CiderDCorpus {
         }
         let (vocab, scorer) = py.detach(|| {
             let refs: Vec<Vec<String>> = if tokenize {
-                references.iter().map(|r| core::tokenize_all(r)).collect()
+                core::tokenize_references(&references)
             } else {
                 references
             };
@@ -165,7 +167,7 @@ impl CiderDCorpus {
             .collect::<PyResult<Vec<usize>>>()?;
         Ok(py.detach(|| {
             let hyps =
-                if self.tokenize { core::tokenize_all(&hypotheses) } else { hypotheses };
+                if self.tokenize { ptb::tokenize_batch(&hypotheses) } else { hypotheses };
             let ids: Vec<Vec<u32>> = hyps.iter().map(|h| self.vocab.lookup_caption(h)).collect();
             self.scorer.score_many(&images, &ids)
         }))

@@ -33,7 +33,12 @@ __all__ = [
 
 def tokenize(captions: list[str]) -> list[str]:
     """Official tokens of each caption (PTB tokenizer, lowercased, punctuation removed),
-    joined by single spaces: what pycocoevalcap's `PTBTokenizer` returns."""
+    joined by single spaces: what pycocoevalcap's `PTBTokenizer` returns for this batch.
+
+    The captions are one batch, as in the official tool, whose lexer looks past the end
+    of a caption: a final `K.` loses its period when the next caption starts with `The`.
+    `evaluate` batches references and results the way the official wrapper does.
+    """
     if isinstance(captions, str):
         raise TypeError("tokenize takes a list of captions; wrap a single caption in a list")
     return _core.tokenize(list(captions))

@@ -40,9 +40,15 @@ pub struct Evaluation {
     pub cider_d: Option<MeanScore>,
 }
 
-/// Tokenize many captions with the PTB clone, in parallel.
-pub fn tokenize_all(captions: &[String]) -> Vec<String> {
-    captions.par_iter().map(|c| ptb::tokenize(c)).collect()
+/// Tokenize each image's references as one batch (image after image), as the official
+/// wrapper does, and split the tokens back per image.
+///
+/// The official lexer looks past the end of a caption into the next one, so batches must
+/// be in the wrapper's order: all references image after image, and separately all results.
+pub fn tokenize_references(references: &[Vec<String>]) -> Vec<Vec<String>> {
+    let flat: Vec<&str> = references.iter().flatten().map(String::as_str).collect();
+    let mut tokens = ptb::tokenize_batch(&flat).into_iter();
+    references.iter().map(|refs| tokens.by_ref().take(refs.len()).collect()).collect()
 }
 
 /// Score `hypotheses[i]` against `references[i]` for every image i.
@@ -58,8 +64,8 @@ pub fn evaluate(
     assert_eq!(references.len(), hypotheses.len(), "one hypothesis per image");
     let (refs, hyps): (Vec<Vec<String>>, Vec<String>) = if tokenize {
         rayon::join(
-            || references.par_iter().map(|r| tokenize_all(r)).collect(),
-            || tokenize_all(hypotheses),
+            || tokenize_references(references),
+            || ptb::tokenize_batch(hypotheses),
         )
     } else {
         (references.to_vec(), hypotheses.to_vec())
