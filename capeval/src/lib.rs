@@ -13,6 +13,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rustc_hash::FxHashMap;
 
+// The core allocates many small vectors per caption from several threads at once.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Tokens of each caption as the official PTB tokenizer wrapper returns them, joined by
 /// spaces, for the captions as one batch (the official lexer looks across captions).
 #[pyfunction]
@@ -47,7 +51,9 @@ fn evaluate<'py>(
         )));
     }
     if let Some(i) = references.iter().position(Vec::is_empty) {
-        return Err(PyValueError::new_err(format!("image at position {i} has no references")));
+        return Err(PyValueError::new_err(format!(
+            "image at position {i} has no references"
+        )));
     }
     let mut wanted = Metrics::default();
     for m in &metrics {
@@ -69,12 +75,20 @@ fn evaluate<'py>(
         let d = PyDict::new(py);
         d.set_item("corpus", b.corpus)?;
         d.set_item("totals", stats_dict(py, &b.totals)?)?;
-        d.set_item("per_image", b.per_image)?;
-        let stats: Vec<(u64, u64, Vec<u64>, Vec<u64>)> = b
-            .per_image_stats
-            .iter()
-            .map(|s| (s.testlen, s.reflen, s.guess.to_vec(), s.correct.to_vec()))
-            .collect();
+        // Per-image values as columns (one list per n-gram order): cheap to hand over.
+        let column = |n: usize| b.per_image.iter().map(|s| s[n]).collect::<Vec<f64>>();
+        d.set_item("per_image", (0..4).map(column).collect::<Vec<_>>())?;
+        let stats = PyDict::new(py);
+        let ps = &b.per_image_stats;
+        stats.set_item("testlen", ps.iter().map(|s| s.testlen).collect::<Vec<_>>())?;
+        stats.set_item("reflen", ps.iter().map(|s| s.reflen).collect::<Vec<_>>())?;
+        let by_order = |f: fn(&BleuStats) -> [u64; 4]| {
+            (0..4)
+                .map(|n| ps.iter().map(|s| f(s)[n]).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        };
+        stats.set_item("guess", by_order(|s| s.guess))?;
+        stats.set_item("correct", by_order(|s| s.correct))?;
         d.set_item("per_image_stats", stats)?;
         out.set_item("bleu", d)?;
     }
@@ -111,15 +125,21 @@ impl CiderDCorpus {
         sigma: f64,
     ) -> PyResult<Self> {
         if image_ids.len() != references.len() {
-            return Err(PyValueError::new_err("need one list of references per image id"));
+            return Err(PyValueError::new_err(
+                "need one list of references per image id",
+            ));
         }
         let mut index = FxHashMap::default();
         for (i, &id) in image_ids.iter().enumerate() {
             if index.insert(id, i).is_some() {
-                return Err(PyValueError::new_err(format!("image id {id} appears twice")));
+                return Err(PyValueError::new_err(format!(
+                    "image id {id} appears twice"
+                )));
             }
             if references[i].is_empty() {
-                return Err(PyValueError::new_err(format!("image {id} has no references")));
+                return Err(PyValueError::new_err(format!(
+                    "image {id} has no references"
+                )));
             }
         }
         let (vocab, scorer) = py.detach(|| {
@@ -129,13 +149,15 @@ impl CiderDCorpus {
                 references
             };
             let mut vocab = Vocab::new();
-            let ids: Vec<Vec<Vec<u32>>> = refs
-                .iter()
-                .map(|rs| rs.iter().map(|r| vocab.intern_caption(r)).collect())
-                .collect();
+            let ids = core::intern_references(&mut vocab, &refs);
             (vocab, CiderD::new(&ids, sigma))
         });
-        Ok(CiderDCorpus { vocab, index, scorer, tokenize })
+        Ok(CiderDCorpus {
+            vocab,
+            index,
+            scorer,
+            tokenize,
+        })
     }
 
     /// Number of images in the corpus.
@@ -166,8 +188,11 @@ impl CiderDCorpus {
             })
             .collect::<PyResult<Vec<usize>>>()?;
         Ok(py.detach(|| {
-            let hyps =
-                if self.tokenize { ptb::tokenize_batch(&hypotheses) } else { hypotheses };
+            let hyps = if self.tokenize {
+                ptb::tokenize_batch(&hypotheses)
+            } else {
+                hypotheses
+            };
             let ids: Vec<Vec<u32>> = hyps.iter().map(|h| self.vocab.lookup_caption(h)).collect();
             self.scorer.score_many(&images, &ids)
         }))

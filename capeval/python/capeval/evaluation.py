@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 from capeval import _core, io
-from capeval.metrics import METRICS, BleuStatistics, Metric
+from capeval.metrics import METRICS, BleuStatistics, Metric, per_image_statistics
 
 __version__ = "0.1.0"
 
@@ -46,14 +47,31 @@ class Report:
     """
 
     scores: dict[str, float]
-    per_image: dict[int, dict[str, float]]
     image_ids: tuple[int, ...]
+    #: Per-image values by key, in `image_ids` order (what `per_image` is built from).
+    columns: dict[str, list[float]]
     bleu_statistics: BleuStatistics | None
-    per_image_bleu_statistics: dict[int, BleuStatistics]
     signature: str
+    _bleu_columns: Any = field(default=None, repr=False, compare=False)
 
     def __getitem__(self, key: str) -> float:
         return self.scores[key]
+
+    @cached_property
+    def per_image(self) -> dict[int, dict[str, float]]:
+        """Per image id, its values under the official keys."""
+        keys = list(self.columns)
+        rows = zip(*(self.columns[k] for k in keys), strict=True)
+        return {i: dict(zip(keys, row, strict=True)) for i, row in zip(self.image_ids, rows,
+                                                                     strict=True)}
+
+    @cached_property
+    def per_image_bleu_statistics(self) -> dict[int, BleuStatistics]:
+        """Per image id, its BLEU statistics (empty when BLEU was not computed)."""
+        if self._bleu_columns is None:
+            return {}
+        stats = per_image_statistics(self._bleu_columns)
+        return dict(zip(self.image_ids, stats, strict=True))
 
     def to_dict(self, *, per_image: bool = False) -> dict[str, Any]:
         """JSON-ready form: scores, BLEU statistics, signature (and per-image scores)."""
@@ -106,29 +124,31 @@ def evaluate(
         references_source=_source_name(references, "<references>"),
         results_source=_source_name(results, "<results>"),
     )
-    raw = _core.evaluate(
-        [refs[i] for i in ids], [res[i] for i in ids], [m.name for m in chosen], tokenize
-    )
+    try:
+        raw = _core.evaluate(
+            [refs[i] for i in ids], [res[i] for i in ids], [m.name for m in chosen], tokenize
+        )
+    except TypeError as error:  # only mappings can get here: files are validated on load
+        problems = _mapping_problems(refs, res)
+        if not problems:
+            raise
+        raise io.CaptionFileError("<references and results>", problems) from error
     scores: dict[str, float] = {}
-    per_image: dict[int, dict[str, float]] = {i: {} for i in ids}
-    bleu_stats = None
-    per_image_stats: dict[int, BleuStatistics] = {}
+    columns: dict[str, list[float]] = {}
+    bleu_stats = bleu_columns = None
     for metric in chosen:
         result = metric._unpack(raw[metric.name])
         scores.update(result.corpus)
-        for key, values in result.per_image.items():
-            for i, v in zip(ids, values, strict=True):
-                per_image[i][key] = v
+        columns.update(result.per_image)
         if result.bleu_statistics is not None:
-            bleu_stats = result.bleu_statistics
-            per_image_stats = dict(zip(ids, result.per_image_bleu_statistics, strict=True))
+            bleu_stats, bleu_columns = result.bleu_statistics, result.bleu_columns
     return Report(
         scores=scores,
-        per_image=per_image,
         image_ids=tuple(ids),
+        columns=columns,
         bleu_statistics=bleu_stats,
-        per_image_bleu_statistics=per_image_stats,
         signature=_signature(chosen, [len(refs[i]) for i in ids], tokenize),
+        _bleu_columns=bleu_columns,
     )
 
 
@@ -160,15 +180,28 @@ def _is_id_mapping(value: object) -> bool:
 
 
 def _as_references(source: Any) -> io.References:
-    if _is_id_mapping(source):
-        return {i: [str(c) for c in caps] for i, caps in source.items()}
-    return io.load_references(source)
+    return source if _is_id_mapping(source) else io.load_references(source)
 
 
 def _as_results(source: Any) -> io.Results:
-    if _is_id_mapping(source):
-        return {i: str(c) for i, c in source.items()}
-    return io.load_results(source)
+    return source if _is_id_mapping(source) else io.load_results(source)
+
+
+def _mapping_problems(refs: Mapping[int, Any], res: Mapping[int, Any]) -> list[io.Problem]:
+    """What is wrong with id mappings passed in place of files (checked only on failure)."""
+    problems = [
+        io.Problem(f"references[{i}]", "needs a non-empty list of caption strings",
+                   "map each image id to a list of str captions")
+        for i, caps in refs.items()
+        if isinstance(caps, str) or not caps or not all(isinstance(c, str) for c in caps)
+    ]
+    problems += [
+        io.Problem(f"results[{i}]", f"caption is {type(c).__name__}, not str",
+                   "map each image id to one caption string")
+        for i, c in res.items()
+        if not isinstance(c, str)
+    ]
+    return problems
 
 
 def _source_name(source: Any, default: str) -> str:

@@ -11,6 +11,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, ClassVar
 
 from capeval import _core
@@ -27,11 +28,18 @@ class BleuStatistics:
     correct: tuple[int, ...]
 
     @classmethod
-    def from_core(cls, raw: Mapping[str, Any] | Sequence[Any]) -> BleuStatistics:
-        if isinstance(raw, Mapping):
-            raw = (raw["testlen"], raw["reflen"], raw["guess"], raw["correct"])
-        testlen, reflen, guess, correct = raw
-        return cls(testlen, reflen, tuple(guess), tuple(correct))
+    def from_core(cls, raw: Mapping[str, Any]) -> BleuStatistics:
+        return cls(raw["testlen"], raw["reflen"], tuple(raw["guess"]), tuple(raw["correct"]))
+
+
+def per_image_statistics(columns: Mapping[str, Any]) -> list[BleuStatistics]:
+    """Per-image `BleuStatistics` from the core's columns (testlen, reflen, guess[n], ...)."""
+    guess = list(zip(*columns["guess"], strict=True))
+    correct = list(zip(*columns["correct"], strict=True))
+    return [
+        BleuStatistics(t, r, g, c)
+        for t, r, g, c in zip(columns["testlen"], columns["reflen"], guess, correct, strict=True)
+    ]
 
 
 @dataclass(frozen=True)
@@ -41,7 +49,13 @@ class Score:
     corpus: dict[str, float]
     per_image: dict[str, list[float]]
     bleu_statistics: BleuStatistics | None = None
-    per_image_bleu_statistics: list[BleuStatistics] = field(default_factory=list)
+    #: The core's per-image BLEU statistics, as columns (see `per_image_bleu_statistics`).
+    bleu_columns: Mapping[str, Any] | None = field(default=None, repr=False)
+
+    @cached_property
+    def per_image_bleu_statistics(self) -> list[BleuStatistics]:
+        """BLEU statistics of each image, in input order (empty for other metrics)."""
+        return per_image_statistics(self.bleu_columns) if self.bleu_columns else []
 
 
 class Metric(ABC):
@@ -111,13 +125,11 @@ class Bleu(Metric):
         return f"bleu:n{self.n},closest"
 
     def _unpack(self, raw: Mapping[str, Any]) -> Score:
-        per_image = list(zip(*raw["per_image"], strict=True)) if raw["per_image"] else [()] * 4
         return Score(
             corpus=dict(zip(self.keys, raw["corpus"], strict=True)),
-            per_image={k: list(v) for k, v in zip(self.keys, per_image, strict=True)},
+            per_image=dict(zip(self.keys, raw["per_image"], strict=True)),
             bleu_statistics=BleuStatistics.from_core(raw["totals"]),
-            per_image_bleu_statistics=[BleuStatistics.from_core(s)
-                                       for s in raw["per_image_stats"]],
+            bleu_columns=raw["per_image_stats"],
         )
 
 

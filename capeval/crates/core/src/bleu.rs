@@ -32,26 +32,43 @@ impl BleuStats {
 
     /// Statistics of one hypothesis against its references, from their n-gram counts.
     pub fn of_counts(hyp: &NGramCounts, refs: &[NGramCounts], max_n: usize) -> Self {
-        let mut max_ref_counts: FxHashMap<NGram, u32> = FxHashMap::default();
-        for r in refs {
-            for &(ngram, count) in &r.by_first_occurrence {
-                let slot = max_ref_counts.entry(ngram).or_insert(0);
-                *slot = (*slot).max(count);
-            }
-        }
         let testlen = hyp.num_tokens() as u64;
         let reflen = refs
             .iter()
             .map(|r| r.num_tokens() as u64)
             .min_by_key(|&l| (l.abs_diff(testlen), l))
             .expect("BLEU needs at least one reference");
-        let mut stats = BleuStats { testlen, reflen, ..Default::default() };
+        let mut stats = BleuStats {
+            testlen,
+            reflen,
+            ..Default::default()
+        };
         for n in 1..=max_n {
             stats.guess[n - 1] = (testlen + 1).saturating_sub(n as u64);
         }
-        for &(ngram, count) in &hyp.by_first_occurrence {
-            let clip = max_ref_counts.get(&ngram).copied().unwrap_or(0);
-            stats.correct[crate::corpus::order(ngram) - 1] += count.min(clip) as u64;
+        // Captions are short: scanning each reference's n-grams of the same order is
+        // cheaper than building a table of maximum counts. Long ones get the table.
+        let long = refs
+            .iter()
+            .any(|r| r.by_first_occurrence.len() > 4 * LINEAR_LIMIT);
+        let table: FxHashMap<NGram, u32> = if long {
+            max_counts(refs)
+        } else {
+            FxHashMap::default()
+        };
+        for n in 1..=max_n {
+            for &(ngram, count) in hyp.of_order(n) {
+                let clip = if long {
+                    table.get(&ngram).copied().unwrap_or(0)
+                } else {
+                    refs.iter()
+                        .filter_map(|r| r.of_order(n).iter().find(|&&(g, _)| g == ngram))
+                        .map(|&(_, c)| c)
+                        .max()
+                        .unwrap_or(0)
+                };
+                stats.correct[n - 1] += count.min(clip) as u64;
+            }
         }
         stats
     }
@@ -83,6 +100,21 @@ impl BleuStats {
         }
         scores
     }
+}
+
+/// References longer than this many tokens (n-grams / 4) are matched through a table.
+const LINEAR_LIMIT: usize = 32;
+
+/// For each reference n-gram, its maximum count over the references (the clip).
+fn max_counts(refs: &[NGramCounts]) -> FxHashMap<NGram, u32> {
+    let mut max: FxHashMap<NGram, u32> = FxHashMap::default();
+    for r in refs {
+        for &(ngram, count) in &r.by_first_occurrence {
+            let slot = max.entry(ngram).or_insert(0);
+            *slot = (*slot).max(count);
+        }
+    }
+    max
 }
 
 /// Corpus BLEU-1..max_n and the summed statistics of per-image statistics.

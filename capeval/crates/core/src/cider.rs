@@ -18,8 +18,59 @@ use rustc_hash::FxHashMap;
 /// The official sigma of the Gaussian length penalty.
 pub const SIGMA: f64 = 6.0;
 
-/// Dense id of an n-gram that occurs in the reference corpus.
+/// Id of an n-gram that occurs in the reference corpus: its order in the top two bits,
+/// a dense number within that order below.
 type NGramId = u32;
+
+const ORDER_SHIFT: u32 = 30;
+const LOCAL_MASK: u32 = (1 << ORDER_SHIFT) - 1;
+
+/// The reference n-grams of one order, numbered densely, with their document frequencies.
+#[derive(Debug, Clone, Default)]
+struct OrderTable {
+    /// The n-gram's number within its order (not yet an [`NGramId`]).
+    ids: FxHashMap<NGram, u32>,
+    /// By local number: how many images have the n-gram in one of their references.
+    document_frequency: Vec<u32>,
+}
+
+impl OrderTable {
+    /// Number the n-grams of order `n` (0-based) of every reference, counting images.
+    /// Returns the table and the ids of those n-grams in traversal order (image by image,
+    /// reference by reference, first occurrence within each).
+    fn build(counts: &[Vec<NGramCounts>], n: usize) -> (Self, Vec<NGramId>) {
+        let occurrences: usize = counts
+            .iter()
+            .flatten()
+            .map(|c| c.of_order(n + 1).len())
+            .sum();
+        // Sized up front: rehashing a table of millions of n-grams is slow.
+        let mut table = OrderTable {
+            ids: FxHashMap::with_capacity_and_hasher(occurrences / 2, Default::default()),
+            document_frequency: Vec::with_capacity(occurrences / 2),
+        };
+        let mut last_image: Vec<u32> = Vec::with_capacity(occurrences / 2);
+        let mut flat = Vec::with_capacity(occurrences);
+        for (image, refs) in counts.iter().enumerate() {
+            let image = image as u32;
+            for c in refs {
+                for &(g, _) in c.of_order(n + 1) {
+                    let next = table.ids.len() as u32;
+                    let local = *table.ids.entry(g).or_insert(next);
+                    if local == next {
+                        table.document_frequency.push(1);
+                        last_image.push(image);
+                    } else if last_image[local as usize] != image {
+                        table.document_frequency[local as usize] += 1;
+                        last_image[local as usize] = image;
+                    }
+                    flat.push(((n as u32) << ORDER_SHIFT) | local);
+                }
+            }
+        }
+        (table, flat)
+    }
+}
 
 /// A reference's tf-idf vector: weights sorted by n-gram id for lookups, and the per-order
 /// norms and bigram count the similarity needs.
@@ -31,42 +82,30 @@ struct ReferenceVector {
     length: i64,
 }
 
-impl ReferenceVector {
-    fn weight(&self, id: NGramId) -> f64 {
-        match self.weights.binary_search_by_key(&id, |&(g, _)| g) {
-            Ok(i) => self.weights[i].1,
-            Err(_) => 0.0,
-        }
-    }
-}
-
 /// A hypothesis' tf-idf vector in first-occurrence order (as the official dicts iterate);
 /// `None` marks an n-gram no reference has.
 struct HypothesisVector {
     weights: Vec<(Option<NGramId>, f64)>,
     starts: [usize; MAX_N + 1],
+    /// The known n-grams as (id, position in `weights`), sorted by id: merged against a
+    /// reference's sorted weights instead of searching them one by one.
+    known: Vec<(NGramId, u32)>,
     norms: [f64; MAX_N],
     length: i64,
-}
-
-impl HypothesisVector {
-    fn of_order(&self, n: usize) -> &[(Option<NGramId>, f64)] {
-        &self.weights[self.starts[n]..self.starts[n + 1]]
-    }
 }
 
 /// A CIDEr-D scorer over a fixed reference corpus.
 #[derive(Debug, Clone)]
 pub struct CiderD {
     sigma: f64,
-    /// Every reference n-gram, numbered densely.
-    ngram_ids: FxHashMap<NGram, NGramId>,
-    /// Document frequency by n-gram id: the number of images whose references have it.
-    document_frequency: Vec<u32>,
+    /// Per order, the reference n-grams and their document frequencies.
+    tables: Vec<OrderTable>,
     /// By document frequency: the official idf `log(N) - log(max(1, df))` and its `pow(., 2)`.
     /// Index 0 (an n-gram no reference has) equals index 1, as `max(1, df)` makes it.
     idf_by_df: Vec<f64>,
     idf_squared_by_df: Vec<f64>,
+    /// The length penalty by |length difference|, for the common small differences.
+    penalty_by_delta: Vec<f64>,
     /// Per image, the tf-idf vectors of its references.
     references: Vec<Vec<ReferenceVector>>,
 }
@@ -84,57 +123,65 @@ impl CiderD {
 
     /// Build from the n-gram counts of each image's references.
     pub fn from_counts(counts: &[Vec<NGramCounts>], sigma: f64) -> Self {
-        // Number the n-grams and count, per n-gram, the images whose references have it.
-        let mut ngram_ids: FxHashMap<NGram, NGramId> = FxHashMap::default();
-        let mut document_frequency: Vec<u32> = Vec::new();
-        let mut last_image: Vec<u32> = Vec::new();
-        let ids: Vec<Vec<Vec<NGramId>>> = counts
+        // The orders are independent: number them in parallel.
+        let (tables, flat_ids): (Vec<OrderTable>, Vec<Vec<NGramId>>) = (0..MAX_N)
+            .into_par_iter()
+            .map(|n| OrderTable::build(counts, n))
+            .unzip();
+        // Where each reference's ids start in each order's traversal.
+        let mut offsets: Vec<[usize; MAX_N]> = Vec::with_capacity(counts.len() * 5);
+        let mut at = [0usize; MAX_N];
+        for c in counts.iter().flatten() {
+            offsets.push(at);
+            for (n, a) in at.iter_mut().enumerate() {
+                *a += c.of_order(n + 1).len();
+            }
+        }
+        // `ref_len = np.log(float(len(crefs)))`; idf = ref_len - np.log(max(1.0, df)).
+        let log_images = (counts.len() as f64).ln();
+        let idf_by_df: Vec<f64> = (0..=counts.len())
+            .map(|df| log_images - (df.max(1) as f64).ln())
+            .collect();
+        let idf_squared_by_df = idf_by_df.iter().map(|&w| c_pow(w, 2.0)).collect();
+        let penalty_by_delta = (0..64).map(|d| length_penalty(sigma, d)).collect();
+        let mut scorer = CiderD {
+            sigma,
+            tables,
+            idf_by_df,
+            idf_squared_by_df,
+            penalty_by_delta,
+            references: Vec::new(),
+        };
+        let first_ref: Vec<usize> = counts
             .iter()
-            .enumerate()
-            .map(|(image, refs)| {
-                let image = image as u32;
+            .scan(0, |k, refs| {
+                let first = *k;
+                *k += refs.len();
+                Some(first)
+            })
+            .collect();
+        scorer.references = counts
+            .par_iter()
+            .zip(first_ref.par_iter())
+            .map(|(refs, &first)| {
                 refs.iter()
-                    .map(|c| {
-                        c.by_first_occurrence
-                            .iter()
-                            .map(|&(g, _)| {
-                                let next = ngram_ids.len() as NGramId;
-                                let id = *ngram_ids.entry(g).or_insert(next);
-                                if id == next {
-                                    document_frequency.push(1);
-                                    last_image.push(image);
-                                } else if last_image[id as usize] != image {
-                                    document_frequency[id as usize] += 1;
-                                    last_image[id as usize] = image;
-                                }
-                                id
-                            })
-                            .collect()
+                    .enumerate()
+                    .map(|(j, c)| {
+                        let start = offsets[first + j];
+                        let ids: [&[NGramId]; MAX_N] = std::array::from_fn(|n| {
+                            &flat_ids[n][start[n]..start[n] + c.of_order(n + 1).len()]
+                        });
+                        scorer.reference_vector(c, ids)
                     })
                     .collect()
             })
             .collect();
-        // `ref_len = np.log(float(len(crefs)))`; idf = ref_len - np.log(max(1.0, df)).
-        let log_images = (counts.len() as f64).ln();
-        let idf_by_df: Vec<f64> =
-            (0..=counts.len()).map(|df| log_images - (df.max(1) as f64).ln()).collect();
-        let idf_squared_by_df = idf_by_df.iter().map(|&w| c_pow(w, 2.0)).collect();
-        let mut scorer = CiderD {
-            sigma,
-            ngram_ids,
-            document_frequency,
-            idf_by_df,
-            idf_squared_by_df,
-            references: Vec::new(),
-        };
-        scorer.references = counts
-            .par_iter()
-            .zip(ids.par_iter())
-            .map(|(refs, ids)| {
-                refs.iter().zip(ids).map(|(c, i)| scorer.reference_vector(c, i)).collect()
-            })
-            .collect();
         scorer
+    }
+
+    fn document_frequency(&self, id: NGramId) -> usize {
+        self.tables[(id >> ORDER_SHIFT) as usize].document_frequency[(id & LOCAL_MASK) as usize]
+            as usize
     }
 
     pub fn num_images(&self) -> usize {
@@ -149,11 +196,15 @@ impl CiderD {
     /// CIDEr-D of one hypothesis, given its n-gram counts, against image `image`.
     pub fn score_counts(&self, image: usize, hypothesis: &NGramCounts) -> f64 {
         let refs = &self.references[image];
-        assert!(!refs.is_empty(), "CIDEr-D needs at least one reference for image {image}");
+        assert!(
+            !refs.is_empty(),
+            "CIDEr-D needs at least one reference for image {image}"
+        );
         let hyp = self.hypothesis_vector(hypothesis);
+        let mut matched = vec![0.0f64; hyp.weights.len()];
         let mut total = [0.0f64; MAX_N];
         for r in refs {
-            let sim = self.similarity(&hyp, r);
+            let sim = self.similarity(&hyp, r, &mut matched);
             for n in 0..MAX_N {
                 total[n] += sim[n];
             }
@@ -166,7 +217,11 @@ impl CiderD {
     /// Scores of many (image, hypothesis) pairs, in parallel.
     pub fn score_many(&self, images: &[usize], hypotheses: &[Vec<u32>]) -> Vec<f64> {
         assert_eq!(images.len(), hypotheses.len());
-        images.par_iter().zip(hypotheses.par_iter()).map(|(&i, h)| self.score(i, h)).collect()
+        images
+            .par_iter()
+            .zip(hypotheses.par_iter())
+            .map(|(&i, h)| self.score(i, h))
+            .collect()
     }
 
     /// Weight `tf * idf` of an n-gram with document frequency `df`, and its `pow(., 2)`.
@@ -179,25 +234,29 @@ impl CiderD {
         }
     }
 
-    fn reference_vector(&self, counts: &NGramCounts, ids: &[NGramId]) -> ReferenceVector {
-        let mut weights = Vec::with_capacity(ids.len());
+    fn reference_vector(&self, counts: &NGramCounts, ids: [&[NGramId]; MAX_N]) -> ReferenceVector {
+        let mut weights = Vec::with_capacity(counts.by_first_occurrence.len());
         let mut norms = [0.0f64; MAX_N];
         let mut length = 0i64;
-        for (&(ngram, tf), &id) in counts.by_first_occurrence.iter().zip(ids) {
-            let df = self.document_frequency[id as usize] as usize;
-            let (weight, square) = self.weight_and_square(tf, df);
-            let n = order(ngram) - 1;
-            norms[n] += square;
-            if n == 1 {
-                length += tf as i64;
+        for n in 0..MAX_N {
+            for (&(_, tf), &id) in counts.of_order(n + 1).iter().zip(ids[n]) {
+                let (weight, square) = self.weight_and_square(tf, self.document_frequency(id));
+                norms[n] += square;
+                if n == 1 {
+                    length += tf as i64;
+                }
+                weights.push((id, weight));
             }
-            weights.push((id, weight));
         }
         for norm in &mut norms {
             *norm = norm.sqrt();
         }
         weights.sort_unstable_by_key(|&(i, _)| i);
-        ReferenceVector { weights, norms, length }
+        ReferenceVector {
+            weights,
+            norms,
+            length,
+        }
     }
 
     fn hypothesis_vector(&self, counts: &NGramCounts) -> HypothesisVector {
@@ -205,10 +264,13 @@ impl CiderD {
         let mut norms = [0.0f64; MAX_N];
         let mut length = 0i64;
         for &(ngram, tf) in &counts.by_first_occurrence {
-            let id = self.ngram_ids.get(&ngram).copied();
-            let df = id.map_or(0, |i| self.document_frequency[i as usize] as usize);
-            let (weight, square) = self.weight_and_square(tf, df);
             let n = order(ngram) - 1;
+            let id = self.tables[n]
+                .ids
+                .get(&ngram)
+                .map(|&local| ((n as u32) << ORDER_SHIFT) | local);
+            let df = id.map_or(0, |i| self.document_frequency(i));
+            let (weight, square) = self.weight_and_square(tf, df);
             norms[n] += square;
             if n == 1 {
                 length += tf as i64;
@@ -218,19 +280,57 @@ impl CiderD {
         for norm in &mut norms {
             *norm = norm.sqrt();
         }
-        HypothesisVector { weights, starts: counts.starts, norms, length }
+        let mut known: Vec<(NGramId, u32)> = weights
+            .iter()
+            .enumerate()
+            .filter_map(|(pos, &(id, _))| id.map(|i| (i, pos as u32)))
+            .collect();
+        known.sort_unstable();
+        HypothesisVector {
+            weights,
+            starts: counts.starts,
+            known,
+            norms,
+            length,
+        }
     }
 
-    fn similarity(&self, hyp: &HypothesisVector, reference: &ReferenceVector) -> [f64; MAX_N] {
-        let delta = (hyp.length - reference.length) as f64;
-        let exponent = -c_pow(delta, 2.0) / (2.0 * c_pow(self.sigma, 2.0));
-        let penalty = c_pow(std::f64::consts::E, exponent); // `np.e ** x`, not exp(x)
+    /// The official `sim`: per order, the clipped dot product over the norms, times the
+    /// length penalty. `matched` is scratch space, one slot per hypothesis n-gram.
+    fn similarity(
+        &self,
+        hyp: &HypothesisVector,
+        reference: &ReferenceVector,
+        matched: &mut [f64],
+    ) -> [f64; MAX_N] {
+        // Each hypothesis n-gram's weight in the reference (0 where it has none).
+        matched.fill(0.0);
+        let (a, b) = (&hyp.known, &reference.weights);
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() && j < b.len() {
+            match a[i].0.cmp(&b[j].0) {
+                std::cmp::Ordering::Less => i += 1,
+                std::cmp::Ordering::Greater => j += 1,
+                std::cmp::Ordering::Equal => {
+                    matched[a[i].1 as usize] = b[j].1;
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        let delta = hyp.length.abs_diff(reference.length) as usize;
+        let penalty = match self.penalty_by_delta.get(delta) {
+            Some(&p) => p,
+            None => length_penalty(self.sigma, delta),
+        };
         let mut val = [0.0f64; MAX_N];
         for (n, v) in val.iter_mut().enumerate() {
-            for &(id, h) in hyp.of_order(n) {
-                // An n-gram no reference has weighs 0 in every reference: adds +0.
-                let Some(id) = id else { continue };
-                let r = reference.weight(id);
+            // In first-occurrence order, as the official loop over the hypothesis dict.
+            let block = hyp.starts[n]..hyp.starts[n + 1];
+            for (&r, &(_, h)) in matched[block.clone()].iter().zip(&hyp.weights[block]) {
+                if r == 0.0 {
+                    continue; // min(h, 0) * 0 adds +0 to a non-negative sum: nothing
+                }
                 // Python's min(h, r): the first argument unless the second is smaller.
                 *v += if r < h { r } else { h } * r;
             }
@@ -243,13 +343,23 @@ impl CiderD {
     }
 }
 
+/// `np.e ** (-(delta**2) / (2 * sigma**2))`: pow, not exp (they differ in the last bit).
+/// Depends on |delta| only, as the square is exact.
+fn length_penalty(sigma: f64, delta: usize) -> f64 {
+    let exponent = -c_pow(delta as f64, 2.0) / (2.0 * c_pow(sigma, 2.0));
+    c_pow(std::f64::consts::E, exponent)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::corpus::Vocab;
 
     fn corpus(vocab: &mut Vocab, images: &[&[&str]]) -> Vec<Vec<Vec<u32>>> {
-        images.iter().map(|refs| refs.iter().map(|r| vocab.intern_caption(r)).collect()).collect()
+        images
+            .iter()
+            .map(|refs| refs.iter().map(|r| vocab.intern_caption(r)).collect())
+            .collect()
     }
 
     #[test]
@@ -277,13 +387,19 @@ mod tests {
         let mut v = Vocab::new();
         let refs = corpus(
             &mut v,
-            &[&["a man rides a horse"], &["two cats sleep on a bed"], &["a plate of food"]],
+            &[
+                &["a man rides a horse"],
+                &["two cats sleep on a bed"],
+                &["a plate of food"],
+            ],
         );
         let scorer = CiderD::new(&refs, SIGMA);
         let exact = scorer.score(0, &v.lookup_caption("a man rides a horse"));
         let partial = scorer.score(0, &v.lookup_caption("a man rides"));
-        let padded =
-            scorer.score(0, &v.lookup_caption("a man rides a horse a man rides a horse"));
+        let padded = scorer.score(
+            0,
+            &v.lookup_caption("a man rides a horse a man rides a horse"),
+        );
         assert!(exact > partial && partial > 0.0);
         assert!(exact > padded);
     }

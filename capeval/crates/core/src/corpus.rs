@@ -3,7 +3,7 @@
 //! BLEU and CIDEr-D split a tokenized caption with Python's `str.split()` (any Unicode
 //! whitespace), ROUGE-L with `str.split(" ")`; both are reproduced here exactly.
 //! Tokens are interned to `u32` ids (from 1; 0 pads) and an n-gram of up to four ids is
-//! packed into one `u128`, so counting and comparing n-grams never touches strings.
+//! packed into one [`NGram`] key, so counting and comparing n-grams never touches strings.
 
 use rustc_hash::FxHashMap;
 
@@ -11,7 +11,20 @@ use rustc_hash::FxHashMap;
 pub const MAX_N: usize = 4;
 
 /// Up to four token ids packed into one integer; the first id is in the low 32 bits.
-pub type NGram = u128;
+///
+/// Four `u32`s rather than a `u128`: with 4-byte alignment an (n-gram, count) pair takes
+/// 20 bytes instead of 32, and the corpus' millions of them are read several times.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
+pub struct NGram([u32; MAX_N]);
+
+impl std::hash::Hash for NGram {
+    #[inline]
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        let [a, b, c, d] = self.0;
+        state.write_u64(a as u64 | (b as u64) << 32);
+        state.write_u64(c as u64 | (d as u64) << 32);
+    }
+}
 
 /// Whether Python's `str.isspace()` is true for `c` (what `str.split()` splits on).
 #[inline]
@@ -25,8 +38,54 @@ pub fn is_python_space(c: char) -> bool {
 }
 
 /// Python's `s.split()`.
-pub fn split_python(s: &str) -> impl Iterator<Item = &str> {
-    s.split(is_python_space).filter(|t| !t.is_empty())
+pub fn split_python(s: &str) -> PythonSplit<'_> {
+    PythonSplit { s, pos: 0 }
+}
+
+/// Iterator of [`split_python`]: scans bytes, decoding only the few multi-byte
+/// sequences that are Python whitespace (this is the hottest loop of interning).
+pub struct PythonSplit<'a> {
+    s: &'a str,
+    pos: usize,
+}
+
+/// Byte length of the Python whitespace character starting at `b[i]`, or 0.
+#[inline]
+fn space_len_at(b: &[u8], i: usize) -> usize {
+    let at = |k: usize| b.get(i + k).copied().unwrap_or(0);
+    match b[i] {
+        b'\t'..=b'\r' | 0x1c..=0x1f | b' ' => 1,
+        0xc2 if matches!(at(1), 0x85 | 0xa0) => 2,
+        0xe1 if at(1) == 0x9a && at(2) == 0x80 => 3, // U+1680
+        0xe2 if at(1) == 0x80 && matches!(at(2), 0x80..=0x8a | 0xa8 | 0xa9 | 0xaf) => 3,
+        0xe2 if at(1) == 0x81 && at(2) == 0x9f => 3, // U+205F
+        0xe3 if at(1) == 0x80 && at(2) == 0x80 => 3, // U+3000
+        _ => 0,
+    }
+}
+
+impl<'a> Iterator for PythonSplit<'a> {
+    type Item = &'a str;
+
+    fn next(&mut self) -> Option<&'a str> {
+        let b = self.s.as_bytes();
+        while self.pos < b.len() {
+            match space_len_at(b, self.pos) {
+                0 => break,
+                w => self.pos += w,
+            }
+        }
+        if self.pos >= b.len() {
+            return None;
+        }
+        let start = self.pos;
+        // Continuation bytes never look like a space's first byte, so stepping by bytes
+        // stops only on character boundaries.
+        while self.pos < b.len() && space_len_at(b, self.pos) == 0 {
+            self.pos += 1;
+        }
+        Some(&self.s[start..self.pos])
+    }
 }
 
 /// Interned ids of a corpus' tokens. Built once, then shared read-only across threads.
@@ -63,9 +122,57 @@ impl Vocab {
         self.ids.is_empty()
     }
 
+    /// Ids of every caption's `str.split()` tokens, interning new ones: the same ids as
+    /// interning the captions one after the other, computed in parallel.
+    pub fn intern_all(&mut self, captions: &[&str]) -> Vec<Vec<u32>> {
+        use rayon::prelude::*;
+        const CHUNK: usize = 4096;
+        // Each chunk interns into a vocabulary of its own...
+        let chunks: Vec<(Vec<&str>, Vec<Vec<u32>>)> = captions
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let mut local: FxHashMap<&str, u32> = FxHashMap::default();
+                let mut tokens: Vec<&str> = Vec::new();
+                let ids = chunk
+                    .iter()
+                    .map(|c| {
+                        split_python(c)
+                            .map(|t| {
+                                *local.entry(t).or_insert_with(|| {
+                                    tokens.push(t);
+                                    tokens.len() as u32 - 1
+                                })
+                            })
+                            .collect()
+                    })
+                    .collect();
+                (tokens, ids)
+            })
+            .collect();
+        // ...then, in chunk order, local ids become global ones.
+        let maps: Vec<Vec<u32>> = chunks
+            .iter()
+            .map(|(tokens, _)| tokens.iter().map(|t| self.intern(t)).collect())
+            .collect();
+        chunks
+            .into_par_iter()
+            .zip(maps.par_iter())
+            .flat_map_iter(|((_, ids), map)| {
+                ids.into_iter().map(move |caption: Vec<u32>| {
+                    caption
+                        .into_iter()
+                        .map(|local| map[local as usize])
+                        .collect()
+                })
+            })
+            .collect()
+    }
+
     /// Ids of a caption's `str.split()` tokens, interning new ones.
     pub fn intern_caption(&mut self, caption: &str) -> Vec<u32> {
-        split_python(caption).map(|t| self.intern(t)).collect()
+        let mut ids = Vec::with_capacity(caption.len() / 4 + 1);
+        ids.extend(split_python(caption).map(|t| self.intern(t)));
+        ids
     }
 
     /// Ids of a caption's tokens without changing the vocabulary: a token it lacks gets an
@@ -91,15 +198,15 @@ impl Vocab {
 #[inline]
 pub fn pack(ids: &[u32]) -> NGram {
     debug_assert!(!ids.is_empty() && ids.len() <= MAX_N);
-    ids.iter()
-        .enumerate()
-        .fold(0u128, |key, (i, &id)| key | ((id as u128) << (32 * i)))
+    let mut key = [0u32; MAX_N];
+    key[..ids.len()].copy_from_slice(ids);
+    NGram(key)
 }
 
-/// The order (1..=4) of a packed n-gram.
+/// The order (1..=4) of a packed n-gram (token ids are never 0).
 #[inline]
 pub fn order(ngram: NGram) -> usize {
-    MAX_N - (ngram.leading_zeros() as usize / 32)
+    ngram.0.iter().rposition(|&id| id != 0).map_or(0, |i| i + 1)
 }
 
 /// Distinct n-grams of one sentence with their counts.
@@ -130,7 +237,10 @@ impl NGramCounts {
             for w in ids.windows(n) {
                 let key = pack(w);
                 let found = if linear {
-                    out[first..].iter().position(|&(k, _)| k == key).map(|i| first + i)
+                    out[first..]
+                        .iter()
+                        .position(|&(k, _)| k == key)
+                        .map(|i| first + i)
                 } else {
                     index.get(&key).copied()
                 };
@@ -145,10 +255,11 @@ impl NGramCounts {
                 }
             }
         }
-        for n in max_n..=MAX_N {
-            starts[n] = out.len();
+        starts[max_n..].fill(out.len());
+        Self {
+            by_first_occurrence: out,
+            starts,
         }
-        Self { by_first_occurrence: out, starts }
     }
 
     /// Number of tokens of the sentence (the sum of its unigram counts).
@@ -173,6 +284,20 @@ mod tests {
     }
 
     #[test]
+    fn python_split_agrees_with_char_classification_on_every_code_point() {
+        for c in (0..0x11000u32).filter_map(char::from_u32) {
+            let s = format!("x{c}y");
+            let want: Vec<&str> = s.split(is_python_space).filter(|t| !t.is_empty()).collect();
+            assert_eq!(
+                split_python(&s).collect::<Vec<_>>(),
+                want,
+                "U+{:04X}",
+                c as u32
+            );
+        }
+    }
+
+    #[test]
     fn pack_and_order_round_trip() {
         assert_eq!(order(pack(&[7])), 1);
         assert_eq!(order(pack(&[7, 1, 2])), 3);
@@ -184,11 +309,27 @@ mod tests {
         let mut v = Vocab::new();
         let ids = v.intern_caption("b a b a c");
         let counts = NGramCounts::new(&ids, 2);
-        let unigrams: Vec<(u32, u32)> =
-            counts.of_order(1).iter().map(|&(k, c)| (k as u32, c)).collect();
+        let unigrams: Vec<(u32, u32)> = counts
+            .of_order(1)
+            .iter()
+            .map(|&(k, c)| (k.0[0], c))
+            .collect();
         assert_eq!(unigrams, [(1, 2), (2, 2), (3, 1)]);
         let bigrams: Vec<u32> = counts.of_order(2).iter().map(|&(_, c)| c).collect();
         assert_eq!(bigrams, [2, 1, 1]); // "b a" twice, then "a b", "a c"
+    }
+
+    #[test]
+    fn parallel_interning_gives_the_sequential_ids() {
+        let captions: Vec<String> = (0..10_000)
+            .map(|i| format!("w{} common w{} x", i % 97, i % 13))
+            .collect();
+        let refs: Vec<&str> = captions.iter().map(String::as_str).collect();
+        let mut sequential = Vocab::new();
+        let want: Vec<Vec<u32>> = refs.iter().map(|c| sequential.intern_caption(c)).collect();
+        let mut parallel = Vocab::new();
+        assert_eq!(parallel.intern_all(&refs), want);
+        assert_eq!(parallel.len(), sequential.len());
     }
 
     #[test]

@@ -48,7 +48,20 @@ pub struct Evaluation {
 pub fn tokenize_references(references: &[Vec<String>]) -> Vec<Vec<String>> {
     let flat: Vec<&str> = references.iter().flatten().map(String::as_str).collect();
     let mut tokens = ptb::tokenize_batch(&flat).into_iter();
-    references.iter().map(|refs| tokens.by_ref().take(refs.len()).collect()).collect()
+    references
+        .iter()
+        .map(|refs| tokens.by_ref().take(refs.len()).collect())
+        .collect()
+}
+
+/// Token ids of each image's references, interning their tokens into `vocab`.
+pub fn intern_references(vocab: &mut Vocab, references: &[Vec<String>]) -> Vec<Vec<Vec<u32>>> {
+    let flat: Vec<&str> = references.iter().flatten().map(String::as_str).collect();
+    let mut ids = vocab.intern_all(&flat).into_iter();
+    references
+        .iter()
+        .map(|refs| ids.by_ref().take(refs.len()).collect())
+        .collect()
 }
 
 /// Score `hypotheses[i]` against `references[i]` for every image i.
@@ -61,7 +74,11 @@ pub fn evaluate(
     metrics: Metrics,
     tokenize: bool,
 ) -> Evaluation {
-    assert_eq!(references.len(), hypotheses.len(), "one hypothesis per image");
+    assert_eq!(
+        references.len(),
+        hypotheses.len(),
+        "one hypothesis per image"
+    );
     let (refs, hyps): (Vec<Vec<String>>, Vec<String>) = if tokenize {
         rayon::join(
             || tokenize_references(references),
@@ -72,10 +89,7 @@ pub fn evaluate(
     };
 
     let mut vocab = Vocab::new();
-    let ref_ids: Vec<Vec<Vec<u32>>> = refs
-        .iter()
-        .map(|rs| rs.iter().map(|r| vocab.intern_caption(r)).collect())
-        .collect();
+    let ref_ids = intern_references(&mut vocab, &refs);
     let hyp_ids: Vec<Vec<u32>> = hyps.par_iter().map(|h| vocab.lookup_caption(h)).collect();
 
     // Counted once, shared by BLEU and CIDEr-D.
@@ -86,7 +100,12 @@ pub fn evaluate(
                 .map(|rs| rs.iter().map(|r| NGramCounts::new(r, MAX_N)).collect())
                 .collect()
         },
-        || hyp_ids.par_iter().map(|h| NGramCounts::new(h, MAX_N)).collect(),
+        || {
+            hyp_ids
+                .par_iter()
+                .map(|h| NGramCounts::new(h, MAX_N))
+                .collect()
+        },
     );
 
     let mut out = Evaluation::default();
@@ -98,18 +117,30 @@ pub fn evaluate(
             .collect();
         let per_image = per_image_stats.iter().map(|s| s.scores(MAX_N)).collect();
         let (corpus, totals) = bleu::corpus(&per_image_stats, MAX_N);
-        out.bleu = Some(BleuResult { corpus, totals, per_image, per_image_stats });
+        out.bleu = Some(BleuResult {
+            corpus,
+            totals,
+            per_image,
+            per_image_stats,
+        });
     }
     if metrics.rouge_l {
-        let per_image: Vec<f64> = hyps
-            .par_iter()
-            .zip(refs.par_iter())
-            .map(|(h, rs)| {
-                let rs: Vec<&str> = rs.iter().map(String::as_str).collect();
-                rouge::score(h, &rs)
+        let per_image: Vec<f64> = (0..hyps.len())
+            .into_par_iter()
+            .map(|i| {
+                // Token ids stand in for ROUGE-L's `split(" ")` tokens when they split alike.
+                if rouge::splits_alike(&hyps[i]) && refs[i].iter().all(|r| rouge::splits_alike(r)) {
+                    rouge::score_tokens(&hyp_ids[i], &ref_ids[i])
+                } else {
+                    let rs: Vec<&str> = refs[i].iter().map(String::as_str).collect();
+                    rouge::score(&hyps[i], &rs)
+                }
             })
             .collect();
-        out.rouge_l = Some(MeanScore { corpus: numpy_mean(&per_image), per_image });
+        out.rouge_l = Some(MeanScore {
+            corpus: numpy_mean(&per_image),
+            per_image,
+        });
     }
     if metrics.cider_d {
         let scorer = CiderD::from_counts(&ref_counts, SIGMA);
@@ -118,7 +149,10 @@ pub fn evaluate(
             .enumerate()
             .map(|(image, h)| scorer.score_counts(image, h))
             .collect();
-        out.cider_d = Some(MeanScore { corpus: numpy_mean(&per_image), per_image });
+        out.cider_d = Some(MeanScore {
+            corpus: numpy_mean(&per_image),
+            per_image,
+        });
     }
     out
 }

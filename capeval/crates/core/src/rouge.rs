@@ -18,7 +18,11 @@ pub fn lcs_len<T: PartialEq>(a: &[T], b: &[T]) -> usize {
         let mut diagonal = 0;
         for (j, y) in short.iter().enumerate() {
             let above = row[j + 1];
-            row[j + 1] = if x == y { diagonal + 1 } else { above.max(row[j]) };
+            row[j + 1] = if x == y {
+                diagonal + 1
+            } else {
+                above.max(row[j])
+            };
             diagonal = above;
         }
     }
@@ -27,19 +31,41 @@ pub fn lcs_len<T: PartialEq>(a: &[T], b: &[T]) -> usize {
 
 /// ROUGE-L of one tokenized hypothesis against its tokenized references.
 pub fn score(hyp: &str, refs: &[&str]) -> f64 {
-    assert!(!refs.is_empty(), "ROUGE-L needs at least one reference");
     let hyp_tokens: Vec<&str> = hyp.split(' ').collect();
+    let ref_tokens: Vec<Vec<&str>> = refs.iter().map(|r| r.split(' ').collect()).collect();
+    score_tokens(&hyp_tokens, &ref_tokens)
+}
+
+/// ROUGE-L on token sequences (strings from `split(" ")`, or ids of such tokens).
+pub fn score_tokens<T: PartialEq, R: AsRef<[T]>>(hyp: &[T], refs: &[R]) -> f64 {
+    assert!(!refs.is_empty(), "ROUGE-L needs at least one reference");
     let mut best_precision = 0.0f64;
     let mut best_recall = 0.0f64;
-    let mut ref_tokens: Vec<&str> = Vec::new();
     for r in refs {
-        ref_tokens.clear();
-        ref_tokens.extend(r.split(' '));
-        let lcs = lcs_len(&ref_tokens, &hyp_tokens) as f64;
-        best_precision = best_precision.max(lcs / hyp_tokens.len() as f64);
-        best_recall = best_recall.max(lcs / ref_tokens.len() as f64);
+        let r = r.as_ref();
+        let lcs = lcs_len(r, hyp) as f64;
+        best_precision = best_precision.max(lcs / hyp.len() as f64);
+        best_recall = best_recall.max(lcs / r.len() as f64);
     }
     f_measure(best_precision, best_recall)
+}
+
+/// Whether `split(" ")` and `split()` give the same tokens, so that the token ids of
+/// the other metrics can stand in for ROUGE-L's tokens.
+pub fn splits_alike(caption: &str) -> bool {
+    let b = caption.as_bytes();
+    let (Some(&first), Some(&last)) = (b.first(), b.last()) else {
+        return false;
+    };
+    let other_space = |&c: &u8| matches!(c, b'\t'..=b'\r' | 0x1c..=0x1f) || c >= 0x80;
+    if first == b' ' || last == b' ' || b.windows(2).any(|w| w == b"  ") {
+        return false;
+    }
+    // Non-ASCII text needs the full check (U+00A0 and friends are whitespace to split()).
+    !b.iter().any(other_space)
+        || !caption
+            .chars()
+            .any(|c| c != ' ' && crate::corpus::is_python_space(c))
 }
 
 /// The official F-measure, with its exact order of operations.
@@ -55,6 +81,14 @@ pub fn f_measure(precision: f64, recall: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn splits_alike_only_when_both_splits_agree() {
+        assert!(splits_alike("a dog runs") && splits_alike("café au lait"));
+        for bad in ["", " a", "a ", "a  b", "a\tb", "3\u{a0}1/2", "a\u{3000}b"] {
+            assert!(!splits_alike(bad), "{bad:?}");
+        }
+    }
 
     #[test]
     fn lcs_of_known_pairs() {

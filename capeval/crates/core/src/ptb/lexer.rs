@@ -69,6 +69,8 @@ pub(crate) struct Lexer<'a, F: FnMut(&str)> {
     next: &'a [u32],
     sink: F,
     buf: String,
+    /// Whether the line has an `@` at all: most captions need no e-mail scan.
+    has_at: bool,
 }
 
 impl<'a, F: FnMut(&str)> Lexer<'a, F> {
@@ -78,6 +80,7 @@ impl<'a, F: FnMut(&str)> Lexer<'a, F> {
             next,
             sink,
             buf: String::with_capacity(64),
+            has_at: s.contains(&('@' as u32)),
         }
     }
 
@@ -378,6 +381,9 @@ impl<'a, F: FnMut(&str)> Lexer<'a, F> {
 
     /// An e-mail address starting at `i`: returns its end.
     fn email(&self, i: usize) -> Option<usize> {
+        if !self.has_at {
+            return None;
+        }
         let n = self.s.len();
         let local = |c: u32| is_alnum(c) || matches!(ch(c), '.' | '+' | '-' | '_');
         let mut j = i;
