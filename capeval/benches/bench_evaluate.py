@@ -58,16 +58,25 @@ def child_official(name: str) -> dict:
     refs, res = _load(name)
     gts = {i: [{"caption": c} for c in caps] for i, caps in refs.items()}
     hyp = {i: [{"caption": c}] for i, c in res.items()}
+    stages = {}
     start = time.perf_counter()
     tokenizer = PTBTokenizer()
     gts, hyp = tokenizer.tokenize(gts), tokenizer.tokenize(hyp)
+    stages["tokenize"] = time.perf_counter() - start
     scores = {}
+    t = time.perf_counter()
     b, _ = Bleu(4).compute_score(gts, hyp, verbose=0)
+    stages["BLEU"] = time.perf_counter() - t
     scores.update(zip(KEYS[:4], b, strict=True))
+    t = time.perf_counter()
     scores["ROUGE_L"], _ = Rouge().compute_score(gts, hyp)
+    stages["ROUGE-L"] = time.perf_counter() - t
+    t = time.perf_counter()
     scores["CIDEr"], _ = Cider().compute_score(gts, hyp)
+    stages["CIDEr-D"] = time.perf_counter() - t
     seconds = time.perf_counter() - start
-    return {"seconds": seconds, "scores": {k: float(v) for k, v in scores.items()},
+    return {"seconds": seconds, "stages": stages,
+            "scores": {k: float(v) for k, v in scores.items()},
             "peak_mib": _peak_mib(resource.RUSAGE_SELF),
             "java_peak_mib": _peak_mib(resource.RUSAGE_CHILDREN)}
 
@@ -81,7 +90,11 @@ def child_capeval(name: str, repeats: int) -> dict:
         start = time.perf_counter()
         report = capeval.evaluate(refs, res)
         times.append(time.perf_counter() - start)
-    return {"seconds": min(times), "all_seconds": times,
+    refs_file, res_file = DATASETS[name]
+    start = time.perf_counter()
+    capeval.evaluate(DATA / refs_file, DATA / res_file, allow_missing=True)
+    from_files = time.perf_counter() - start
+    return {"seconds": min(times), "all_seconds": times, "from_files_seconds": from_files,
             "scores": {k: report.scores[k] for k in KEYS},
             "peak_mib": _peak_mib(resource.RUSAGE_SELF)}
 
@@ -140,6 +153,10 @@ def main() -> None:
     print(f"| peak memory (official Java tokenizer, a second process) | "
           f"{official['java_peak_mib']:.0f} MiB | none | |")
     print(f"largest corpus-score difference: {worst:.1e}")
+    stages = ", ".join(f"{k} {v:.2f} s" for k, v in official["stages"].items())
+    print(f"official stages: {stages}")
+    print(f"capeval from the JSON files (loading and validation included): "
+          f"{ours['from_files_seconds']:.2f} s; repeats {ours['all_seconds']}")
     reward = _run_child("reward", "5000", "5" if args.quick else "50")
     print(f"reward path: CiderD prepared from 202,654 val2014 references in "
           f"{reward['build_seconds']:.2f} s; batches of {reward['batch']} hypotheses: "

@@ -312,6 +312,36 @@ def _missing_fix(item: Mapping, key: str, aliases: Sequence[str], default: str) 
     return default
 
 
+def _id_and_caption(
+    entry: Mapping[str, Any],
+    label: str,
+    id_aliases: Sequence[str],
+    kind: str,
+    caption_kind: str,
+    problems: list[Problem],
+) -> tuple[int | None, str | None, str]:
+    """The image id and caption of one annotation or result, each None when unusable
+    (with the problem recorded), and the item name to report it under."""
+    raw_id = entry.get("image_id")
+    iid = _as_int(raw_id)
+    item = label if iid is None else f"{label} (image_id {iid})"
+    if iid is None:
+        if "image_id" not in entry:
+            fix = _missing_fix(entry, "image_id", id_aliases,
+                               f"give every {kind} the integer id of its image: "
+                               '"image_id": 42')
+            problems.append(Problem(item, '"image_id" is missing', fix))
+        else:
+            message, fix = _int_problem(raw_id, "image_id")
+            problems.append(Problem(item, message, fix))
+    caption = entry.get("caption")
+    if not isinstance(caption, str):
+        message, fix = _caption_problem(entry, caption, caption_kind)
+        problems.append(Problem(item, message, fix))
+        caption = None
+    return iid, caption, item
+
+
 def _caption_problem(item: Mapping, value: Any, what: str) -> tuple[str, str]:
     if value is None and "caption" not in item:
         return ('"caption" is missing',
@@ -472,25 +502,10 @@ def load_references(source: str | os.PathLike[str] | Mapping[str, Any] | bytes) 
                         'make every annotation an object: '
                         '{"image_id": 42, "id": 1, "caption": "..."}'))
                     continue
-                raw_id = ann.get("image_id")
-                iid = _as_int(raw_id)
-                caption = ann.get("caption")
-                item = f"annotations[{i}]" if iid is None else f"annotations[{i}] (image_id {iid})"
-                if iid is None:
-                    if "image_id" not in ann:
-                        fix = _missing_fix(ann, "image_id", ("imageid", "imageId", "img_id",
-                                                             "imgId", "image"),
-                                           'give every annotation the integer id of its image: '
-                                           '"image_id": 42')
-                        problems.append(Problem(item, '"image_id" is missing', fix))
-                    else:
-                        message, fix = _int_problem(raw_id, "image_id")
-                        problems.append(Problem(item, message, fix))
-                if type(caption) is not str and not isinstance(caption, str):
-                    message, fix = _caption_problem(ann, caption, "reference caption")
-                    problems.append(Problem(item, message, fix))
-                    continue
-                if iid is None:
+                iid, caption, item = _id_and_caption(
+                    ann, f"annotations[{i}]", ("imageid", "imageId", "img_id", "imgId", "image"),
+                    "annotation", "reference caption", problems)
+                if iid is None or caption is None:
                     continue
                 captions = refs.get(iid)
                 if captions is not None:
@@ -578,24 +593,9 @@ def load_results(source: str | os.PathLike[str] | Sequence[Any] | bytes) -> Resu
                 f"results[{i}]", f"is {_describe(res)}, not an object",
                 'make every result an object: {"image_id": 42, "caption": "..."}'))
             continue
-        raw_id = res.get("image_id")
-        iid = _as_int(raw_id)
-        caption = res.get("caption")
-        item = f"results[{i}]" if iid is None else f"results[{i}] (image_id {iid})"
-        if iid is None:
-            if "image_id" not in res:
-                fix = _missing_fix(res, "image_id", _ID_ALIASES,
-                                   'give every result the integer id of its image: '
-                                   '"image_id": 42')
-                problems.append(Problem(item, '"image_id" is missing', fix))
-            else:
-                message, fix = _int_problem(raw_id, "image_id")
-                problems.append(Problem(item, message, fix))
-        if type(caption) is not str and not isinstance(caption, str):
-            message, fix = _caption_problem(res, caption, "caption")
-            problems.append(Problem(item, message, fix))
-            continue
-        if iid is None:
+        iid, caption, item = _id_and_caption(
+            res, f"results[{i}]", _ID_ALIASES, "result", "caption", problems)
+        if iid is None or caption is None:
             continue
         if iid in first_index:
             problems.append(Problem(
