@@ -7,10 +7,10 @@ import io as stdio
 from pathlib import Path
 
 import pytest
-from capeval.compat import COCOEvalCap
 from pycocotools.coco import COCO
 
 import capeval
+from capeval.compat import COCOEvalCap
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 REFS = EXAMPLES / "captions_val2014_fakecap1000_refs.json"

@@ -8,6 +8,7 @@ import pickle
 from pathlib import Path
 
 import pytest
+
 from capeval.io import (
     CaptionFileError,
     Problem,

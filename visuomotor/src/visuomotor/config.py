@@ -1,0 +1,125 @@
+"""Experiment configs: TOML files typed on load into frozen dataclasses.
+
+Unknown keys and wrong types are errors that name the file, the key and the fix, so a
+typo never silently falls back to a default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A config file that cannot be used; the message names the file, the key and the fix."""
+
+
+@dataclass(frozen=True)
+class DynamicsConfig:
+    #: "gmm" (pooled GMM prior, as the paper) or "none" (per-step fit from this iteration only)
+    prior: str = "gmm"
+    max_clusters: int = 20
+    min_samples_per_cluster: int = 40
+    max_samples: int = 20
+    regularization: float = 1e-6
+
+
+@dataclass(frozen=True)
+class AlgorithmConfig:
+    iterations: int = 12
+    samples_per_condition: int = 5
+    #: Base KL step; epsilon = kl_step * step_mult * T.
+    kl_step: float = 1.0
+    min_step_mult: float = 0.01
+    max_step_mult: float = 10.0
+    noise_sigma: float = 2.0
+
+
+@dataclass(frozen=True)
+class InitialControllerConfig:
+    stiffness: float = 1.0
+    velocity_stiffness: float = 0.5
+    initial_variance: float = 1.0
+    final_weight: float = 10.0
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    name: str
+    task: str
+    seed: int = 0
+    #: Overrides of the task's settings (see `visuomotor.envs`), e.g. {horizon = 200}.
+    task_options: dict[str, Any] = field(default_factory=dict)
+    algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    initial_controller: InitialControllerConfig = field(default_factory=InitialControllerConfig)
+
+    def replace(self, **changes: Any) -> ExperimentConfig:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def load_config(path: str | Path) -> ExperimentConfig:
+    """Read and type-check an experiment file."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found. Fix: pass a file from experiments/, "
+                          f"e.g. experiments/peg2d.toml") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: not valid TOML: {error}. Fix: correct the syntax "
+                          f"there.") from None
+    return from_dict(raw, source=str(path))
+
+
+def from_dict(raw: dict[str, Any], source: str = "<config>") -> ExperimentConfig:
+    return _build(ExperimentConfig, raw, source, "")
+
+
+def _build(cls: type, raw: Any, source: str, prefix: str) -> Any:
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: [{prefix.rstrip('.')}] must be a table. Fix: write it "
+                          f"as a [section] of key = value lines.")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    unknown = sorted(set(raw) - set(fields))
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {', '.join(prefix + k for k in unknown)}. "
+                          f"Fix: use one of {', '.join(prefix + k for k in fields)}.")
+    missing = [n for n, f in fields.items() if n not in raw and
+               f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise ConfigError(f"{source}: missing key(s) {', '.join(prefix + k for k in missing)}. "
+                          f"Fix: add them.")
+    values = {}
+    for name, value in raw.items():
+        hint = hints[name]
+        key = prefix + name
+        if dataclasses.is_dataclass(hint):
+            values[name] = _build(hint, value, source, key + ".")
+        else:
+            values[name] = _check(value, hint, source, key)
+    return cls(**values)
+
+
+def _check(value: Any, hint: Any, source: str, key: str) -> Any:
+    origin = typing.get_origin(hint) or hint
+    if origin in (types.UnionType, typing.Union):
+        origin = tuple(typing.get_origin(a) or a for a in typing.get_args(hint))
+    if hint is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    # bool is an int to isinstance, but `iterations = true` is a mistake.
+    ok = not (isinstance(value, bool) and hint is not bool) and isinstance(value, origin)
+    if not ok:
+        raise ConfigError(f"{source}: {key} = {value!r} is a {type(value).__name__}, "
+                          f"expected {getattr(hint, '__name__', hint)}. Fix: write a value of "
+                          f"that type.")
+    return value
