@@ -1,0 +1,202 @@
+"""Simulated GPS tasks: registry, shapes, determinism, Jacobians, gravity, conditions,
+success test and rendering. Short horizons keep this file to a few seconds."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from visuomotor import envs
+from visuomotor.envs import Agent, Observation, rollout
+
+EXPECTED = {
+    # name: (dX, dU, dE, T, dt)
+    "peg2d": (6, 2, 6, 800, 0.01),
+    "peg3d": (12, 6, 6, 800, 0.01),
+    "arm7_peg": (26, 7, 12, 100, 0.05),
+}
+REGION = {"peg2d": ((0.6, 0.0, -1.0), 0.2), "peg3d": ((0.5, 0.0, -0.7), 0.1)}
+
+
+@pytest.fixture(scope="module", params=sorted(EXPECTED))
+def name(request):
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def agent(name):
+    return envs.make(name, short=True).make_agent()
+
+
+def test_registry_lists_the_paper_tasks_with_their_sizes():
+    assert set(envs.names()) == set(EXPECTED)
+    for name, (dX, dU, dE, T, dt) in EXPECTED.items():
+        task = envs.make(name)
+        assert (task.dX, task.dU, task.dE, task.T, task.dt) == (dX, dU, dE, T, dt)
+        assert task.num_conditions == 4 and task.peg_length == 0.5
+        assert task.cost.wu == 1e-6 and task.cost.wp == 1.0 and task.cost.penalty == "l12"
+        assert task.targets().shape == (4, dE)
+        assert envs.make(name, short=True).T == 20
+        assert envs.make(name, horizon=7).T == 7
+        assert len(envs.make(name, split="test").conditions) == len(task.test_conditions) > 0
+    with pytest.raises(KeyError):
+        envs.make("nope")
+    with pytest.raises(TypeError):
+        envs.make("peg2d", not_a_field=1)
+
+
+def test_hole_region_matches_the_paper():
+    for name, (center, radius) in REGION.items():
+        task = envs.make(name)
+        holes = np.array([c.hole_pos for c in task.conditions])
+        r = np.linalg.norm(holes - np.array(center), axis=1)
+        np.testing.assert_allclose(r, radius, atol=1e-12)  # training holes on the region edge
+        assert min(np.linalg.norm(a - b) for i, a in enumerate(holes) for b in holes[i + 1 :]) > 0.1
+        tests = np.array([c.hole_pos for c in task.test_conditions])
+        assert np.all(np.linalg.norm(tests - np.array(center), axis=1) <= radius + 1e-12)
+
+
+def test_reset_and_step_every_condition(name, agent):
+    assert isinstance(agent, Agent)
+    dX, dU, dE, _, dt = EXPECTED[name]
+    assert (agent.state_dim, agent.action_dim, agent.ee_dim, agent.dt) == (dX, dU, dE, dt)
+    assert agent.horizon == 20
+    rng = np.random.default_rng(0)
+    for c in range(agent.num_conditions):
+        obs = agent.reset(c)
+        for t in range(5):
+            assert obs.x.shape == (dX,) and obs.ee.shape == (dE,) and obs.ee_jac.shape == (dE, dX)
+            assert obs.image is None and obs.t == t and obs.condition == c
+            assert np.all(np.isfinite(obs.x)) and np.all(np.isfinite(obs.ee_jac))
+            obs = agent.step(rng.normal(size=dU))
+        if agent.task.ee_in_state:
+            np.testing.assert_array_equal(obs.x[2 * agent.task.nq :], obs.ee)
+        with pytest.raises(ValueError):
+            agent.step(np.full(dU, np.nan))
+
+
+def test_same_torques_give_the_same_states(name, agent):
+    U = np.random.default_rng(1).normal(scale=2.0, size=(agent.horizon, agent.action_dim))
+
+    def policy(t, obs):
+        return U[t]
+
+    a = rollout(agent, policy, condition=1)
+    agent.reset(3)
+    agent.step(U[0])  # disturb the simulator in between
+    b = rollout(agent, policy, condition=1)
+    assert a.X.shape == (agent.horizon, agent.state_dim)
+    assert a.U.shape == (agent.horizon, agent.action_dim)
+    assert a.EE_JAC.shape == (agent.horizon, agent.ee_dim, agent.state_dim)
+    np.testing.assert_array_equal(a.X, b.X)
+    np.testing.assert_array_equal(a.EE, b.EE)
+    assert np.abs(a.X[-1] - a.X[0]).max() > 1e-3  # torques move the arm
+
+
+def test_ee_jacobian_matches_finite_differences(name, agent):
+    task = agent.task
+    nq = task.nq
+    rng = np.random.default_rng(2)
+    q0 = np.asarray(task.conditions[0].init_qpos) + rng.normal(scale=0.2, size=nq)
+    v0 = rng.normal(scale=1.0, size=nq)
+    agent.reset(0)
+    J = agent.set_state(q0, v0).ee_jac
+    eps = 1e-6
+    fd = np.zeros((task.dE, 2 * nq))
+    for i in range(2 * nq):
+        dz = np.zeros(2 * nq)
+        dz[i] = eps
+        plus = agent.set_state(q0 + dz[:nq], v0 + dz[nq:]).ee
+        minus = agent.set_state(q0 - dz[:nq], v0 - dz[nq:]).ee
+        fd[:, i] = (plus - minus) / (2 * eps)
+    np.testing.assert_allclose(J[:, : 2 * nq], fd, atol=1e-6)
+    np.testing.assert_array_equal(J[:, 2 * nq :], 0.0)  # ee block of x (ee_in_state) not used
+    P3 = 3 * task.num_points
+    np.testing.assert_array_equal(J[:P3, nq : 2 * nq], 0.0)  # points do not depend on qvel
+
+
+def test_zero_torques_under_gravity(name):
+    """peg2d: links compensated, the peg's weight at the passive wrist pulls the arm down.
+    peg3d, arm7_peg: the arm is gravity compensated and stays put; without compensation
+    it falls."""
+    for compensated in (True, False):
+        agent = envs.make(name, short=True, gravity_compensation=compensated).make_agent()
+        zeros = np.zeros(agent.action_dim)
+        r = rollout(agent, lambda t, obs, zeros=zeros: zeros, condition=0)
+        moved = np.abs(r.X[-1, : agent.task.nq] - r.X[0, : agent.task.nq]).max()
+        if compensated and name != "peg2d":
+            assert moved < 1e-8
+        else:
+            assert moved > 1e-3
+
+
+def test_conditions_place_the_hole_and_the_base(name, agent):
+    task = agent.task
+    nominal_base = None
+    for c, cond in enumerate(task.conditions):
+        obs = agent.reset(c)
+        np.testing.assert_allclose(agent.hole_bottom(), cond.hole_pos, atol=1e-12)
+        np.testing.assert_allclose(task.target(c)[:3], cond.hole_pos)
+        np.testing.assert_allclose(
+            task.target(c)[3:6], np.asarray(cond.hole_pos) + np.array([0.0, 0.0, 0.5])
+        )
+        base = agent.base_position() - np.asarray(cond.base_offset)
+        if nominal_base is None:
+            nominal_base = base
+        np.testing.assert_allclose(base, nominal_base, atol=1e-12)
+        assert task.distance(obs) > 0.3 and not task.success(obs)  # starts out of the hole
+    if name == "arm7_peg":
+        offsets = np.array([c.base_offset for c in task.conditions])
+        assert len({tuple(o) for o in offsets}) == 4
+        assert len({c.hole_pos for c in task.conditions}) == 1
+
+
+def test_success_is_tip_within_0_1_of_the_hole_bottom(name):
+    task = envs.make(name)
+    bottom = task.hole_bottom(2)
+
+    def obs_with_tip(tip):
+        ee = task.target(2).copy()
+        ee[:3] = tip
+        return Observation(
+            x=np.zeros(task.dX), ee=ee, ee_jac=np.zeros((task.dE, task.dX)), condition=2
+        )
+
+    assert task.success(obs_with_tip(bottom + np.array([0.0, 0.0, 0.05])))
+    assert not task.success(obs_with_tip(bottom + np.array([0.0, 0.0, 0.15])))
+    assert task.distance(obs_with_tip(bottom + np.array([0.03, 0.0, 0.04]))) == pytest.approx(0.05)
+    if np.linalg.norm(task.hole_bottom(0) - bottom) > 0.1:  # (arm7_peg: one fixed hole)
+        assert not task.success(obs_with_tip(bottom + np.array([0.0, 0.0, 0.05])), condition=0)
+    # The cost at the target is the l12 floor sqrt(alpha); torques add 1/2 wu |u|^2.
+    c = task.step_cost(task.target(2), np.ones(task.dU), 2)
+    assert c == pytest.approx(0.5e-6 * task.dU + np.sqrt(task.cost.alpha))
+
+
+def test_torques_are_clipped_to_the_control_range(agent):
+    agent.reset(0)
+    agent.step(np.full(agent.action_dim, 1e6))
+    np.testing.assert_array_equal(agent.applied_torque, agent.u_max)
+
+
+def _renderer_works():
+    try:
+        a = envs.make("peg2d", short=True).make_agent()
+        a.reset(0)
+        a.render(8, 8)
+        a.close()
+        return True
+    except Exception:
+        return False
+
+
+@pytest.mark.skipif(not _renderer_works(), reason="no offscreen OpenGL (set MUJOCO_GL=egl)")
+def test_rendered_images_are_not_constant(name):
+    agent = envs.make(name, short=True).make_agent(image_size=(64, 64))
+    obs = agent.reset(0)
+    assert obs.image.shape == (64, 64, 3) and obs.image.dtype == np.uint8
+    assert obs.image.std() > 5.0
+    r = rollout(agent, lambda t, o: np.zeros(agent.action_dim), condition=0, horizon=3)
+    assert r.images.shape == (3, 64, 64, 3)
+    agent.close()
