@@ -1,0 +1,195 @@
+"""Learning linear-Gaussian controllers under unknown dynamics (no neural network).
+
+One iteration, per condition (Section 4 and Appendix A.3-A.4 of the paper):
+1. sample N rollouts of the current controller;
+2. expand the cost around each sample (averaged over samples);
+3. update the GMM dynamics prior with the samples, fit time-varying linear dynamics
+   and the initial-state distribution;
+4. adapt the KL step from the improvement the last step predicted vs achieved;
+5. LQR under KL(p || p_prev) <= kl_step * step_mult * T (dual search on eta).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from visuomotor import trajopt
+from visuomotor.config import ExperimentConfig
+from visuomotor.controllers import (
+    InitialControllerSettings,
+    LinearGaussianController,
+    initial_controller,
+)
+from visuomotor.costs import ActionCost, CostExpansion, CostInputs, EndEffectorCost, SumCost
+from visuomotor.dynamics import (
+    GMMPrior,
+    InitialState,
+    LinearDynamics,
+    fit_dynamics,
+    fit_initial_state,
+)
+from visuomotor.envs import Observation, Task
+from visuomotor.sampling import SampleBatch, sample
+
+
+def task_cost(task: Task, condition: int) -> SumCost:
+    """The task's cost for one condition: 1/2 wu |u|^2 + wp * penalty(ee - target)."""
+    c = task.cost
+    return SumCost([
+        ActionCost(weights=c.wu),
+        EndEffectorCost(target=jnp.asarray(task.target(condition)),
+                        weights=jnp.asarray(task.ee_weights()), penalty=c.penalty,
+                        alpha=c.alpha, l2_weight=c.wp * c.l2, l1_weight=c.wp * c.l1),
+    ])
+
+
+@jax.jit
+def _mean_expansion(cost: SumCost, x, u, ee, ee_jac) -> CostExpansion:
+    """The cost as a quadratic in absolute (x, u), averaged over samples (x (N, T, dX), ...).
+
+    Each sample's expansion is taken around that sample and re-centred to absolute
+    coordinates before averaging (averaging expansions around different points would
+    mix their origins).
+    """
+    def one(x, u, ee, ee_jac):
+        return trajopt.absolute_expansion(cost.expand(CostInputs(x, u, ee, ee_jac)), x, u)
+
+    expansions = jax.vmap(one)(x, u, ee, ee_jac)
+    return jax.tree_util.tree_map(lambda a: jnp.mean(a, axis=0), expansions)
+
+
+@dataclass
+class ConditionState:
+    """What one condition carries from iteration to iteration."""
+
+    controller: LinearGaussianController
+    eta: float = 1.0
+    step_mult: float = 1.0
+    prior: GMMPrior | None = None
+    #: The previous iteration's fit (for the step-size rule).
+    last: tuple[CostExpansion, LinearDynamics, InitialState, LinearGaussianController] | None = None
+
+
+@dataclass
+class TrainingState:
+    iteration: int
+    conditions: list[ConditionState]
+    key: jax.Array
+    samples_per_condition: int = 0
+    wall_time: float = 0.0
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+
+class TrajectoryOptimization:
+    """The controller-only learner of guided policy search, on one task."""
+
+    def __init__(self, config: ExperimentConfig, task: Task) -> None:
+        self.config = config
+        self.task = task
+        self.agent = task.make_agent()
+        self.costs = [task_cost(task, c) for c in range(task.num_conditions)]
+
+    def initial_state(self) -> TrainingState:
+        ic = self.config.initial_controller
+        settings = InitialControllerSettings(
+            stiffness=ic.stiffness, velocity_stiffness=ic.velocity_stiffness,
+            initial_variance=ic.initial_variance, final_weight=ic.final_weight)
+        conditions = []
+        for c in range(self.task.num_conditions):
+            x0 = self.agent.reset(c).x
+            ctrl = initial_controller(x0, self.task.dU, self.task.T, self.task.dt, settings)
+            prior = None
+            if self.config.dynamics.prior == "gmm":
+                d = self.config.dynamics
+                prior = GMMPrior(max_samples=d.max_samples, max_clusters=d.max_clusters,
+                                 min_samples_per_cluster=d.min_samples_per_cluster,
+                                 seed=self.config.seed * 1000 + c)
+            elif self.config.dynamics.prior != "none":
+                raise ValueError(f"dynamics.prior must be 'gmm' or 'none', "
+                                 f"not {self.config.dynamics.prior!r}")
+            conditions.append(ConditionState(controller=ctrl, prior=prior))
+        return TrainingState(iteration=0, conditions=conditions,
+                             key=jax.random.PRNGKey(self.config.seed))
+
+    def iterate(self, state: TrainingState) -> dict[str, Any]:
+        """One iteration on every condition; updates `state` and returns its metrics."""
+        cfg = self.config.algorithm
+        start = time.perf_counter()
+        timings = {"sampling": 0.0, "dynamics": 0.0, "trajopt": 0.0}
+        record: dict[str, list[float]] = {k: [] for k in
+                                          ("distance", "cost", "kl", "eta", "step_mult")}
+        state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
+        for c, cs in enumerate(state.conditions):
+            t0 = time.perf_counter()
+            batch = sample(self.agent, c, cs.controller, cfg.samples_per_condition, keys[c],
+                           noise_sigma=cfg.noise_sigma)
+            t1 = time.perf_counter()
+            expansion, dynamics, initial = self._fit(c, cs, batch)
+            t2 = time.perf_counter()
+            if cs.last is not None:
+                # Did the last step improve as much as its model predicted?
+                last_cost, last_dynamics, last_initial, last_controller = cs.last
+                impr = trajopt.improvement(last_controller, cs.controller, last_cost,
+                                           last_dynamics, last_initial, expansion, dynamics,
+                                           initial)
+                cs.step_mult = float(trajopt.new_step_mult(
+                    impr.predicted_impr, impr.actual_impr, cs.step_mult,
+                    cfg.min_step_mult, cfg.max_step_mult))
+            epsilon = cfg.kl_step * cs.step_mult * self.task.T
+            result = trajopt.optimize(expansion, dynamics, initial, cs.controller, epsilon,
+                                      cs.eta)
+            t3 = time.perf_counter()
+            cs.last = (expansion, dynamics, initial, cs.controller)
+            cs.controller, cs.eta = result.controller, float(result.eta)
+            timings["sampling"] += t1 - t0
+            timings["dynamics"] += t2 - t1
+            timings["trajopt"] += t3 - t2
+            record["distance"].append(self._final_distance(c, batch))
+            record["cost"].append(float(self._sample_cost(c, batch)))
+            record["kl"].append(float(result.kl))
+            record["eta"].append(cs.eta)
+            record["step_mult"].append(cs.step_mult)
+        state.samples_per_condition += cfg.samples_per_condition
+        elapsed = time.perf_counter() - start
+        state.wall_time += elapsed
+        metrics = {"iteration": state.iteration,
+                   "samples_per_condition": state.samples_per_condition,
+                   **record, "seconds": timings | {"total": elapsed},
+                   "wall_time": state.wall_time}
+        state.iteration += 1
+        state.history.append(metrics)
+        return metrics
+
+    def _fit(self, c: int, cs: ConditionState, batch: SampleBatch):
+        x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
+        expansion = _mean_expansion(self.costs[c], x, u,
+                                    jnp.asarray(batch.ee), jnp.asarray(batch.ee_jac))
+        reg = self.config.dynamics.regularization
+        if cs.prior is not None:
+            cs.prior.update(x, u)
+            dynamics = fit_dynamics(x, u, cs.prior, reg)
+        else:
+            dynamics = fit_dynamics(x, u, None, reg)
+        initial = fit_initial_state(x[:, 0], regularization=reg, diagonal=True)
+        return expansion, dynamics, initial
+
+    def _final_distance(self, c: int, batch: SampleBatch) -> float:
+        """Mean over samples of the distance to the target at the last step."""
+        return float(np.mean([
+            self.task.distance(Observation(x=batch.x[i, -1], ee=batch.ee[i, -1],
+                                           ee_jac=batch.ee_jac[i, -1], condition=c))
+            for i in range(batch.num_samples)]))
+
+    def _sample_cost(self, c: int, batch: SampleBatch) -> float:
+        """Mean over samples of the total cost of the trajectory."""
+        totals = [float(jnp.sum(self.costs[c].value(CostInputs(
+            jnp.asarray(batch.x[i]), jnp.asarray(batch.u[i]), jnp.asarray(batch.ee[i]),
+            jnp.asarray(batch.ee_jac[i]))))) for i in range(batch.num_samples)]
+        return float(np.mean(totals))
+

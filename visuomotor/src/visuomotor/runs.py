@@ -1,0 +1,80 @@
+"""A run's folder: `runs/<name>/` with the resolved config, `metrics.jsonl`, controllers
+and a checkpoint to resume from."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from visuomotor.config import ExperimentConfig, from_dict
+
+
+@dataclass(frozen=True)
+class Run:
+    path: Path
+
+    @classmethod
+    def create(cls, runs_dir: str | os.PathLike[str], config: ExperimentConfig,
+               resume: bool = False) -> Run:
+        """The run folder for `config`; an existing one is an error unless `resume`."""
+        path = Path(runs_dir) / config.name
+        if path.exists() and not resume and any(path.iterdir()):
+            raise FileExistsError(
+                f"{path} already holds a run. Fix: pass --resume to continue it, "
+                f"--name to start another, or delete the folder.")
+        path.mkdir(parents=True, exist_ok=True)
+        run = cls(path)
+        if resume and run.config_path.exists():
+            saved = run.config()
+            if saved.to_dict() | {"algorithm": None} != config.to_dict() | {"algorithm": None}:
+                raise ValueError(f"{run.config_path} differs from the config given. Fix: resume "
+                                 f"with the same config (only [algorithm] iterations may grow).")
+        run.config_path.write_text(json.dumps(config.to_dict(), indent=2))
+        return run
+
+    @property
+    def config_path(self) -> Path:
+        return self.path / "config.json"
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.path / "metrics.jsonl"
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.path / "checkpoint.pkl"
+
+    def config(self) -> ExperimentConfig:
+        return from_dict(json.loads(self.config_path.read_text()), source=str(self.config_path))
+
+    def log(self, record: dict[str, Any]) -> None:
+        """Append one line (one iteration) to metrics.jsonl, flushed at once."""
+        with self.metrics_path.open("a", encoding="utf-8") as f:
+            f.write(json.dumps(record) + "\n")
+
+    def metrics(self) -> list[dict[str, Any]]:
+        if not self.metrics_path.exists():
+            return []
+        return [json.loads(line) for line in self.metrics_path.read_text().splitlines() if line]
+
+    def save_checkpoint(self, state: Any) -> None:
+        """Atomically replace the checkpoint (a crash never leaves half a file)."""
+        tmp = self.checkpoint_path.with_suffix(".tmp")
+        with tmp.open("wb") as f:
+            pickle.dump(state, f)
+        tmp.replace(self.checkpoint_path)
+
+    def load_checkpoint(self) -> Any | None:
+        if not self.checkpoint_path.exists():
+            return None
+        with self.checkpoint_path.open("rb") as f:
+            return pickle.load(f)
+
+    def truncate_metrics(self, iterations: int) -> None:
+        """Keep only the first `iterations` lines (those the checkpoint covers)."""
+        kept = [r for r in self.metrics() if r["iteration"] < iterations]
+        self.metrics_path.write_text("".join(json.dumps(r) + "\n" for r in kept))

@@ -1,0 +1,81 @@
+"""Plots: learning curves (distance to target vs samples), overlays of runs."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: never needs a display
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def learning_curve(metrics: list[dict[str, Any]], path: str | Path, title: str = "",
+                   success_threshold: float | None = 0.1) -> None:
+    """Distance to the target of each condition vs samples per condition, one run."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    samples = [m["samples_per_condition"] for m in metrics]
+    distances = np.array([m["distance"] for m in metrics])  # (iterations, conditions)
+    for c in range(distances.shape[1]):
+        ax.plot(samples, distances[:, c], alpha=0.5, lw=1, label=f"condition {c}")
+    ax.plot(samples, distances.mean(axis=1), color="k", lw=2, label="mean")
+    _decorate(ax, success_threshold, title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def overlay(runs: dict[str, list[list[dict[str, Any]]]], path: str | Path, title: str = "",
+            reference_lines: dict[str, float] | None = None,
+            success_threshold: float | None = 0.1) -> None:
+    """Mean ± std over seeds of the mean distance, one curve per label.
+
+    `runs[label]` holds the metrics of each seed of that label.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, seeds in runs.items():
+        by_samples: dict[int, list[float]] = defaultdict(list)
+        for metrics in seeds:
+            for m in metrics:
+                by_samples[m["samples_per_condition"]].append(float(np.mean(m["distance"])))
+        xs = sorted(by_samples)
+        mean = np.array([np.mean(by_samples[x]) for x in xs])
+        std = np.array([np.std(by_samples[x]) for x in xs])
+        (line,) = ax.plot(xs, mean, lw=2, label=f"{label} ({len(seeds)} seeds)")
+        ax.fill_between(xs, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    for label, value in (reference_lines or {}).items():
+        ax.axhline(value, ls="--", color="gray", label=label)
+    _decorate(ax, success_threshold, title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _decorate(ax, success_threshold, title):
+    if success_threshold is not None:
+        ax.axhline(success_threshold, ls=":", color="green", label="success")
+    ax.set_xlabel("samples per condition")
+    ax.set_ylabel("distance to target")
+    ax.set_yscale("log")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+
+
+def save_gif(frames: list[np.ndarray], path: str | Path, fps: int = 20) -> None:
+    """An animated GIF of RGB frames (H, W, 3) uint8 (Pillow comes with matplotlib)."""
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps),
+                   loop=0)
