@@ -13,6 +13,15 @@ from typing import Any
 from visuomotor.config import ExperimentConfig, from_dict
 
 
+def _same_but_iterations(a: ExperimentConfig, b: ExperimentConfig) -> bool:
+    def without_iterations(c: ExperimentConfig) -> dict[str, Any]:
+        d = c.to_dict()
+        d["algorithm"].pop("iterations")
+        return d
+
+    return without_iterations(a) == without_iterations(b)
+
+
 @dataclass(frozen=True)
 class Run:
     path: Path
@@ -28,11 +37,9 @@ class Run:
                 f"--name to start another, or delete the folder.")
         path.mkdir(parents=True, exist_ok=True)
         run = cls(path)
-        if resume and run.config_path.exists():
-            saved = run.config()
-            if saved.to_dict() | {"algorithm": None} != config.to_dict() | {"algorithm": None}:
-                raise ValueError(f"{run.config_path} differs from the config given. Fix: resume "
-                                 f"with the same config (only [algorithm] iterations may grow).")
+        if resume and run.config_path.exists() and not _same_but_iterations(run.config(), config):
+            raise ValueError(f"{run.config_path} differs from the config given. Fix: resume "
+                             f"with the same config (only the number of iterations may change).")
         run.config_path.write_text(json.dumps(config.to_dict(), indent=2))
         return run
 

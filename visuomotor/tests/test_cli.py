@@ -1,0 +1,61 @@
+"""`visuomotor train` and `visuomotor plot` as a user runs them (short horizons)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+CONFIG = """
+name = "tiny"
+task = "peg2d"
+[task_options]
+horizon = 30
+[algorithm]
+iterations = 2
+samples_per_condition = 3
+"""
+
+
+def visuomotor(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "visuomotor.cli", *args], cwd=cwd,
+                          capture_output=True, text=True)
+
+
+@pytest.mark.slow
+def test_train_writes_a_run_and_resumes(tmp_path):
+    (tmp_path / "tiny.toml").write_text(CONFIG)
+    out = visuomotor("train", "tiny.toml", "--quiet", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    run = tmp_path / "runs" / "tiny"
+    for name in ("config.json", "metrics.jsonl", "checkpoint.pkl", "learning_curve.png",
+                 "final_controllers.gif", "controllers/condition_0.npz"):
+        assert (run / name).is_file(), name
+    lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [m["iteration"] for m in lines] == [0, 1]
+    assert lines[1]["samples_per_condition"] == 6 and len(lines[1]["distance"]) == 4
+
+    again = visuomotor("train", "tiny.toml", "--quiet", cwd=tmp_path)
+    assert again.returncode == 2 and "--resume" in again.stderr
+
+    more = visuomotor("train", "tiny.toml", "--quiet", "--resume", "--iterations", "3",
+                      "--no-video", cwd=tmp_path)
+    assert more.returncode == 0, more.stderr
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(x)["iteration"] for x in lines] == [0, 1, 2]
+
+    plot = visuomotor("plot", str(run), "-o", "curves.png", cwd=tmp_path)
+    assert plot.returncode == 0 and (tmp_path / "curves.png").is_file()
+
+
+def test_bad_config_is_reported_with_the_key(tmp_path):
+    (tmp_path / "bad.toml").write_text('name = "x"\ntask = "peg2d"\n[algorithm]\nitrations = 2\n')
+    out = visuomotor("train", "bad.toml", cwd=tmp_path)
+    assert out.returncode == 2 and "algorithm.itrations" in out.stderr
+
+
+def test_plot_rejects_a_folder_that_is_not_a_run(tmp_path):
+    out = visuomotor("plot", str(tmp_path), cwd=tmp_path)
+    assert out.returncode == 2 and "metrics.jsonl" in out.stderr
