@@ -3,7 +3,7 @@ PYTHON ?= python3
 UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 CARGO_MANIFEST := capeval/Cargo.toml
 
-.PHONY: help bootstrap sync test test-rust test-python lint capeval-demo bench clean
+.PHONY: help bootstrap sync test test-rust test-python lint capeval-demo visuomotor-demo bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -21,7 +21,7 @@ test-rust:
 	cargo test --manifest-path $(CARGO_MANIFEST) --workspace --quiet
 
 test-python:
-	$(UV) run --no-sync pytest
+	MUJOCO_GL=egl $(UV) run --no-sync pytest
 
 lint: sync  ## ruff over both products
 	$(UV) run --no-sync ruff check capeval visuomotor
@@ -31,8 +31,12 @@ capeval-demo: sync  ## score the official fakecap sample (1,000 val2014 images)
 		capeval/examples/captions_val2014_fakecap1000_refs.json \
 		capeval/examples/results_val2014_fakecap1000.json
 
-bench: sync  ## side-by-side timing against pycocoevalcap; writes nothing, prints the table
+visuomotor-demo: sync  ## learn 2D peg insertion controllers; writes runs/peg2d/
+	MUJOCO_GL=egl $(UV) run --no-sync visuomotor train visuomotor/experiments/peg2d.toml
+
+bench: sync  ## capeval vs pycocoevalcap side by side; one visuomotor iteration by stage
 	$(UV) run --no-sync python capeval/benches/bench_evaluate.py
+	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_iteration.py
 
 clean:  ## remove build outputs and the virtual environment
 	rm -rf .venv capeval/target
