@@ -17,15 +17,19 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-from visuomotor import envs, trajopt  # noqa: E402
-from visuomotor.algorithms.trajectory_only import _mean_expansion, task_cost  # noqa: E402
-from visuomotor.controllers import initial_controller  # noqa: E402
-from visuomotor.dynamics import GMMPrior, fit_dynamics, fit_initial_state  # noqa: E402
-from visuomotor.sampling import sample  # noqa: E402
+from visuomotor import envs, trajopt
+from visuomotor.algorithms.trajectory_only import (
+    TrajectoryOptimization,
+    _mean_expansion,
+    task_cost,
+)
+from visuomotor.config import from_dict
+from visuomotor.dynamics import GMMPrior, fit_dynamics, fit_initial_state
+from visuomotor.sampling import sample
 
 STAGES = ("sampling", "cost", "gmm", "dynamics", "trajopt")
 
@@ -45,8 +49,8 @@ def main() -> None:
     task = envs.make("arm7_peg")
     agent = task.make_agent()
     costs = [task_cost(task, c) for c in range(task.num_conditions)]
-    controllers = [initial_controller(agent.reset(c).x, task.dU, task.T, task.dt)
-                   for c in range(task.num_conditions)]
+    start = TrajectoryOptimization(from_dict({"name": "bench", "task": "arm7_peg"}), task)
+    controllers = [cs.controller for cs in start.initial_state().conditions]
     priors = [GMMPrior(seed=c) for c in range(task.num_conditions)]
     etas = [1.0] * task.num_conditions
     key = jax.random.PRNGKey(0)

@@ -46,6 +46,10 @@ class InitialControllerConfig:
     velocity_stiffness: float = 0.5
     initial_variance: float = 1.0
     final_weight: float = 10.0
+    #: Add the feed-forward torque that holds the start state at rest (inverse dynamics
+    #: at x0) to the LQR holding controller; without it gravity on unactuated or
+    #: uncompensated bodies pulls the arm away from x0.
+    hold_torque: bool = True
 
 
 @dataclass(frozen=True)

@@ -89,7 +89,8 @@ class InitialControllerSettings:
 
 def initial_controller(
     x0: jax.Array, action_dim: int, horizon: int, dt: float,
-    settings: InitialControllerSettings | None = None,
+    settings: InitialControllerSettings | None = None, *,
+    state_order: np.ndarray | None = None, feedforward: jax.Array | None = None,
 ) -> LinearGaussianController:
     """LQR controller that holds `x0` (dX,) on a double-integrator guess of the dynamics.
 
@@ -98,7 +99,18 @@ def initial_controller(
     are left alone. Cost per step: 1/2 (x - x0)^T W (x - x0) + 1/2 |u|^2, all divided by
     `initial_variance`, with W = stiffness on positions and stiffness * velocity_stiffness
     on velocities, times `final_weight` at the last step. Returns K, k and cov = Quu^-1.
+
+    `state_order` (dX,) permutes a state laid out otherwise into that layout (e.g. a
+    passive joint between the actuated ones); `feedforward` (dU,) is added to k, e.g.
+    the torque that holds x0 against gravity, which the guessed model does not know.
     """
+    if state_order is not None:
+        order = np.asarray(state_order)
+        ctrl = initial_controller(jnp.asarray(x0)[order], action_dim, horizon, dt, settings,
+                                  feedforward=feedforward)
+        # u = K' x[order] + k = K x + k with K[:, :, order] = K'.
+        K = jnp.zeros_like(ctrl.K).at[:, :, order].set(ctrl.K)
+        return LinearGaussianController.from_covariance(K, ctrl.k, ctrl.cov)
     s = settings or InitialControllerSettings()
     x0 = jnp.asarray(x0, dtype=jnp.float64)
     dX, dU = x0.shape[0], action_dim
@@ -137,6 +149,8 @@ def initial_controller(
     _, (K_dev, k_dev, cov) = jax.lax.scan(backward, init, jnp.arange(horizon), reverse=True)
     # The LQR above is in deviations from x0: u = K (x - x0) + k.
     k = k_dev - jnp.einsum("tux,x->tu", K_dev, x0)
+    if feedforward is not None:
+        k = k + jnp.asarray(feedforward, dtype=jnp.float64)[None]
     return LinearGaussianController.from_covariance(K_dev, k, cov)
 
 

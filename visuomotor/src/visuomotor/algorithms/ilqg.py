@@ -328,31 +328,6 @@ def _total_cost(cost: SumCost, x, u, ee, ee_jac) -> jax.Array:
     return jnp.sum(cost.value(CostInputs(x, u, ee, ee_jac)))
 
 
-def _state_order(agent) -> np.ndarray:
-    """Actuated joints' positions, then their velocities, then the rest of the state
-    (the layout `initial_controller` assumes; cf. TrajectoryOptimization)."""
-    m, nq, dX = agent.model, agent.task.nq, agent.task.dX
-    joints = [int(j) for j in m.actuator_trnid[:, 0]]
-    pos = [int(m.jnt_qposadr[j]) for j in joints]
-    vel = [nq + int(m.jnt_dofadr[j]) for j in joints]
-    rest = [i for i in range(dX) if i not in pos + vel]
-    return np.asarray(pos + vel + rest)
-
-
-def _holding_torque(agent, condition: int) -> np.ndarray:
-    """Torques that keep the start state at rest (inverse dynamics, zero acceleration)."""
-    agent.reset(condition)
-    m, d = agent.model, agent.data
-    d.qacc[:] = 0.0
-    mujoco.mj_inverse(m, d)
-    moment = np.zeros((m.nu, m.nv))
-    mujoco.mju_sparse2dense(moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr,
-                            d.moment_colind)
-    tau, *_ = np.linalg.lstsq(moment.T, d.qfrc_inverse, rcond=None)
-    agent.reset(condition)
-    return np.clip(tau, agent.u_min, agent.u_max)
-
-
 def default_initial_controller(
     task: Task, condition: int, agent=None, settings: InitialControllerSettings | None = None
 ) -> LinearGaussianController:
@@ -360,11 +335,9 @@ def default_initial_controller(
     torque that holds x0: the same start as `TrajectoryOptimization` with hold_torque."""
     agent = task.make_agent() if agent is None else agent
     x0 = np.asarray(agent.reset(condition).x)
-    order = _state_order(agent)
-    ctrl = initial_controller(jnp.asarray(x0[order]), task.dU, task.T, task.dt, settings)
-    K = jnp.zeros_like(ctrl.K).at[:, :, order].set(ctrl.K)
-    k = ctrl.k + jnp.asarray(_holding_torque(agent, condition))[None]
-    return LinearGaussianController.from_covariance(K, k, ctrl.cov)
+    return initial_controller(x0, task.dU, task.T, task.dt, settings,
+                              state_order=agent.actuated_state_order(),
+                              feedforward=agent.holding_torque(condition))
 
 
 def task_rollout(agent, cost: SumCost, condition: int, K, k) -> Trajectory:

@@ -102,8 +102,15 @@ class TrajectoryOptimization:
             initial_variance=ic.initial_variance, final_weight=ic.final_weight)
         conditions = []
         for c in range(self.task.num_conditions):
-            x0 = self.agent.reset(c).x
-            ctrl = initial_controller(x0, self.task.dU, self.task.T, self.task.dt, settings)
+            x0 = np.asarray(self.agent.reset(c).x)
+            # The guessed double integrator has no gravity, but the peg hangs from a
+            # passive wrist and loads the arm (~5 N m at the shoulder): with position
+            # gains of ~1 N m/rad the "holding" controller would let the arm collapse
+            # onto the table. Feed forward the torque that holds x0.
+            hold = self.agent.holding_torque(c) if ic.hold_torque else None
+            ctrl = initial_controller(x0, self.task.dU, self.task.T, self.task.dt, settings,
+                                      state_order=self.agent.actuated_state_order(),
+                                      feedforward=hold)
             prior = None
             if self.config.dynamics.prior == "gmm":
                 d = self.config.dynamics

@@ -138,6 +138,32 @@ class MujocoAgent:
         mujoco.mj_forward(self.model, self.data)
         return self._observe()
 
+    def actuated_state_order(self) -> np.ndarray:
+        """Permutation of the state: the actuated joints' positions, then their
+        velocities, then the rest (the layout `controllers.initial_controller` assumes;
+        on peg2d the passive wrist is not actuated)."""
+        m, nq, dX = self.model, self.task.nq, self.task.dX
+        joints = [int(j) for j in m.actuator_trnid[:, 0]]
+        pos = [int(m.jnt_qposadr[j]) for j in joints]
+        vel = [nq + int(m.jnt_dofadr[j]) for j in joints]
+        rest = [i for i in range(dX) if i not in pos + vel]
+        return np.asarray(pos + vel + rest)
+
+    def holding_torque(self, condition: int) -> np.ndarray:
+        """Torques (dU,) that keep `condition`'s start state at rest: inverse dynamics at
+        zero acceleration (gravity compensation and passive forces included), mapped
+        through the actuator moments and clipped to the actuators' range."""
+        self.reset(condition)
+        m, d = self.model, self.data
+        d.qacc[:] = 0.0
+        mujoco.mj_inverse(m, d)
+        moment = np.zeros((m.nu, m.nv))
+        mujoco.mju_sparse2dense(moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr,
+                                d.moment_colind)
+        tau, *_ = np.linalg.lstsq(moment.T, d.qfrc_inverse, rcond=None)
+        self.reset(condition)
+        return np.clip(tau, self.u_min, self.u_max)
+
     def hole_bottom(self) -> np.ndarray:
         """World position of the hole bottom in the current scene."""
         if self._hole_site >= 0:

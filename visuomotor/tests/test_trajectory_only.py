@@ -1,0 +1,43 @@
+"""The controller-learning loop on the real tasks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from visuomotor import envs
+from visuomotor.algorithms import TrajectoryOptimization
+from visuomotor.config import from_dict, load_config
+from visuomotor.envs import rollout
+from visuomotor.sampling import controller_policy
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+@pytest.mark.parametrize("name", ["peg2d", "peg3d", "arm7_peg"])
+def test_initial_controller_holds_the_start_state(name):
+    task = envs.make(name, horizon=200 if name != "arm7_peg" else 100)
+    algorithm = TrajectoryOptimization(from_dict({"name": "t", "task": name}), task)
+    state = algorithm.initial_state()
+    for c, cs in enumerate(state.conditions):
+        still = rollout(algorithm.agent, controller_policy(cs.controller,
+                                                           np.zeros((task.T, task.dU))), c)
+        drift = np.abs(still.X[:, :task.nq] - still.X[0, :task.nq]).max()
+        assert drift < 0.05, f"{name} condition {c} drifts {drift:.3f} rad"
+
+
+def test_experiment_files_load():
+    for path in sorted(EXPERIMENTS.glob("*.toml")):
+        config = load_config(path)
+        assert config.task in envs.names(), path
+
+
+@pytest.mark.slow
+def test_peg2d_distances_fall_within_a_few_iterations():
+    config = load_config(EXPERIMENTS / "peg2d.toml")
+    algorithm = TrajectoryOptimization(config, envs.make(config.task, **config.task_options))
+    state = algorithm.initial_state()
+    means = [float(np.mean(algorithm.iterate(state)["distance"])) for _ in range(8)]
+    assert min(means[-3:]) < 0.4 * means[0], means
