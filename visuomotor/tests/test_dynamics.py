@@ -15,6 +15,7 @@ from visuomotor.dynamics import (
     fit_initial_state,
     gmm_em,
 )
+from visuomotor.dynamics.gmm import inv_lower_triangular, kmeanspp_init
 
 DX, DU = 3, 2
 
@@ -197,6 +198,61 @@ def test_clusters_that_lose_their_mass_are_reseeded():
     assert np.abs(np.asarray(fit.state.means[3])).max() < np.abs(pts).max()
     # and a healthy model is left alone
     assert np.asarray(gmm_em(pts, init=centred).reseeded).sum() == 0
+
+
+def test_padded_em_gives_the_unpadded_fit():
+    """Zero-weight padding points and inactive clusters leave the fit unchanged."""
+    pts = blobs(np.random.default_rng(12))
+    key = jax.random.PRNGKey(3)
+    plain = gmm_em(pts, num_clusters=3, key=key)
+    padded_pts = np.concatenate([pts, np.zeros((200, pts.shape[1]))])
+    weights = np.concatenate([np.ones(len(pts)), np.zeros(200)])
+    init = kmeanspp_init(key, jnp.asarray(padded_pts), 5, 1e-6, jnp.asarray(weights), 3)
+    assert np.asarray(init.weights)[3:].sum() == 0.0
+    padded = gmm_em(padded_pts, init=init, point_weights=weights)
+    n = plain.num_iterations
+    assert padded.num_iterations == n > 3
+    # equal up to rounding (sums over more terms), which EM on these nearly degenerate
+    # points amplifies slowly from iteration to iteration
+    np.testing.assert_allclose(padded.loglik[:n], plain.loglik[:n], rtol=1e-7)
+    np.testing.assert_array_equal(padded.reseeded, plain.reseeded)
+    np.testing.assert_allclose(padded.state.weights[:3], plain.state.weights, atol=1e-7)
+    np.testing.assert_allclose(padded.state.means[:3], plain.state.means, atol=1e-5)
+    np.testing.assert_allclose(padded.state.covs[:3], plain.state.covs, rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(padded.state.weights[3:], 0.0)
+    # max_iterations stops early without recompiling for another length
+    short = gmm_em(padded_pts, init=init, point_weights=weights, max_iterations=2)
+    assert short.num_iterations == 2 and short.loglik.shape == plain.loglik.shape
+    np.testing.assert_allclose(short.loglik[:2], plain.loglik[:2], rtol=1e-10)
+
+
+def test_inv_lower_triangular():
+    rng = np.random.default_rng(13)
+    a = rng.normal(size=(4, 59, 59))
+    chol = np.linalg.cholesky(a @ np.swapaxes(a, 1, 2) + 1e-3 * np.eye(59))
+    inv = np.asarray(inv_lower_triangular(jnp.asarray(chol)))
+    np.testing.assert_array_equal(np.triu(inv, 1), 0.0)
+    np.testing.assert_allclose(inv @ chol, np.broadcast_to(np.eye(59), inv.shape), atol=1e-8)
+
+
+def test_gmm_prior_compiles_once_while_the_buffer_fills():
+    from visuomotor.dynamics.gmm import _em
+
+    rng = np.random.default_rng(14)
+    prior = GMMPrior(max_samples=12, max_clusters=6, min_samples_per_cluster=20)
+    x, u = nonlinear_rollouts(rng, 3, 0.0)
+    prior.update(x, u)
+    before = _em._cache_size()
+    ks = []
+    for _ in range(3):  # 6, 9, 12 trajectories: M and K change, shapes do not
+        x, u = nonlinear_rollouts(rng, 3, 0.0)
+        fit = prior.update(x, u)
+        ks.append(prior.num_clusters)
+        assert fit.state.num_clusters == prior.gmm.num_clusters == prior.num_clusters
+        dyn = fit_dynamics(x, u, prior)
+        assert np.isfinite(np.asarray(dyn.F)).all()
+    assert len(set(ks)) > 1
+    assert _em._cache_size() == before
 
 
 # --- GMM prior on a nonlinear system ----------------------------------------

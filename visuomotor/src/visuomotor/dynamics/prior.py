@@ -7,6 +7,13 @@ is the mixture moment-matched under the points' averaged responsibilities, with 
 n0 = (M - 2 - D) / M (M the number of points the mixture was fitted to), both scaled by
 `strength`; Phi = strength * the mixture covariance.
 
+Fixed shapes: the pooled points are padded to the buffer's capacity
+max_samples * (T - 1) (padding has weight 0) and the mixture always has
+K_max = max(2, max_clusters) components, those beyond the current K inactive (weight 0),
+so EM, k-means++ and the per-step prior compile once per (capacity, D, K_max) and not
+every time the buffer grows or K changes. Padding and inactive clusters do not change
+the fit (see `gmm_em`).
+
 Typical use per iteration: ``prior.update(x, u); dynamics = fit_dynamics(x, u, prior)``.
 """
 
@@ -19,8 +26,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from visuomotor.dynamics.gmm import GMMFit, GMMState, gmm_em, log_responsibilities
-from visuomotor.dynamics.regression import NIWPrior, transition_points
+from visuomotor.dynamics.gmm import GMMFit, GMMState, _em, kmeanspp_init, log_responsibilities
+from visuomotor.dynamics.regression import NIWPrior
 
 
 @jax.jit
@@ -46,7 +53,9 @@ class GMMPrior:
 
     Implements `DynamicsPrior` (`step_prior`, and `step_priors` batched over steps).
     Number of clusters: K = max(2, min(max_clusters, floor(M / min_samples_per_cluster)))
-    with M = N_kept * (T - 1) transitions.
+    with M = N_kept * (T - 1) transitions. EM runs at most `iterations` E-steps from a
+    k-means++ start (first fit, or K changed) and at most `warm_iterations` when
+    warm-started from the previous fit (None: `iterations`).
     """
 
     def __init__(
@@ -58,23 +67,39 @@ class GMMPrior:
         iterations: int = 100,
         regularization: float = 1e-6,
         seed: int = 0,
+        warm_iterations: int | None = None,
     ) -> None:
         self.max_samples = max_samples
         self.max_clusters = max_clusters
         self.min_samples_per_cluster = min_samples_per_cluster
         self.strength = strength
         self.iterations = iterations
+        self.warm_iterations = warm_iterations
         self.regularization = regularization
         self._key = jax.random.PRNGKey(seed)
         self._x: np.ndarray | None = None
         self._u: np.ndarray | None = None
-        self.gmm: GMMState | None = None
+        self._state: GMMState | None = None  # padded to max_num_clusters
+        self._gmm: GMMState | None = None  # the first num_clusters of _state (cached)
+        self.num_clusters = 0
         self.last_fit: GMMFit | None = None
         self.num_points = 0
 
     @property
     def num_trajectories(self) -> int:
         return 0 if self._x is None else self._x.shape[0]
+
+    @property
+    def max_num_clusters(self) -> int:
+        return max(2, self.max_clusters)
+
+    @property
+    def gmm(self) -> GMMState | None:
+        """The fitted mixture (its K active clusters), or None before the first update."""
+        if self._gmm is None and self._state is not None:
+            k = self.num_clusters
+            self._gmm = jax.tree_util.tree_map(lambda a: a[:k], self._state)
+        return self._gmm
 
     def num_clusters_for(self, num_points: int) -> int:
         return max(2, min(self.max_clusters, num_points // self.min_samples_per_cluster))
@@ -86,33 +111,55 @@ class GMMPrior:
         if x.ndim != 3 or u.ndim != 3 or x.shape[:2] != u.shape[:2]:
             raise ValueError(f"expected x (N, T, dX) and u (N, T, dU), got {x.shape} and {u.shape}")
         if self._x is None:
-            self._x, self._u = x, u
+            self._x, self._u = x[-self.max_samples :], u[-self.max_samples :]
         else:
             self._x = np.concatenate([self._x, x])[-self.max_samples :]
             self._u = np.concatenate([self._u, u])[-self.max_samples :]
-        points = transition_points(jnp.asarray(self._x), jnp.asarray(self._u))
-        points = points.reshape(-1, points.shape[-1])
-        self.num_points = points.shape[0]
-        k = self.num_clusters_for(self.num_points)
-        init = self.gmm if self.gmm is not None and self.gmm.num_clusters == k else None
+        # [x_t, u_t, x_{t+1}], step-major as in `transition_points`, padded to capacity
+        xs, us = self._x, self._u
+        pts = np.concatenate([xs[:, :-1], us[:, :-1], xs[:, 1:]], axis=-1).swapaxes(0, 1)
+        pts = pts.reshape(-1, pts.shape[-1])
+        num = pts.shape[0]
+        capacity = max(num, self.max_samples * (xs.shape[1] - 1))
+        points = np.zeros((capacity, pts.shape[1]))
+        points[:num] = pts
+        weights = np.zeros(capacity)
+        weights[:num] = 1.0
+        points, weights = jnp.asarray(points), jnp.asarray(weights)
+        self.num_points = num
+        k = self.num_clusters_for(num)
+        k_max = self.max_num_clusters
         self._key, sub = jax.random.split(self._key)
-        fit = gmm_em(
-            points,
-            init,
-            k,
-            key=sub,
-            iterations=self.iterations,
-            regularization=self.regularization,
+        f64 = partial(jnp.asarray, dtype=jnp.float64)
+        warm = self._state is not None and self.num_clusters == k
+        if warm:
+            init = self._state
+            limit = self.iterations if self.warm_iterations is None else self.warm_iterations
+        else:
+            init = kmeanspp_init(sub, points, k_max, self.regularization, weights, k)
+            limit = self.iterations
+        active = jnp.arange(k_max) < k
+        init = jax.tree_util.tree_map(f64, init)  # same signature warm or cold
+        fit = _em(
+            points, weights, init, active, self.iterations,
+            jnp.asarray(min(limit, self.iterations), jnp.int32), f64(1e-5),
+            f64(self.regularization), f64(1e-4),
         )
-        self.gmm, self.last_fit = fit.state, fit
-        return fit
+        self._state, self.num_clusters, self._gmm = fit.state, k, None
+        self.last_fit = GMMFit(state=self.gmm, loglik=fit.loglik, reseeded=fit.reseeded)
+        return self.last_fit
+
+    def jax_step_priors(self):
+        """(fn, args) with fn(points (S, N, D), *args) -> NIWPrior, for a compiled fit."""
+        if self._state is None:
+            raise RuntimeError("GMMPrior.update must be called before evaluating the prior")
+        f64 = partial(jnp.asarray, dtype=jnp.float64)
+        return _moments_of_points, (self._state, f64(self.num_points), f64(self.strength))
 
     def step_priors(self, points: jax.Array) -> NIWPrior:
         """points (S, N, D) = [x_t, u_t, x_{t+1}] per step -> NIWPrior batched over S."""
-        if self.gmm is None:
-            raise RuntimeError("GMMPrior.update must be called before evaluating the prior")
-        f64 = partial(jnp.asarray, dtype=jnp.float64)
-        return _mixture_moments(self.gmm, f64(points), f64(self.num_points), f64(self.strength))
+        _, args = self.jax_step_priors()
+        return _mixture_moments(args[0], jnp.asarray(points, dtype=jnp.float64), *args[1:])
 
     def step_prior(self, points: jax.Array) -> NIWPrior:
         """points (N, D) of one step -> NIWPrior with mu0 (D,), Phi (D, D), scalar m, n0."""
@@ -129,3 +176,9 @@ class GMMPrior:
         x0 = self._x[:, 0]
         var = np.maximum(x0.var(axis=0), self.regularization)
         return NIWPrior.from_gaussian(jnp.asarray(x0.mean(axis=0)), jnp.diag(var), self.strength)
+
+
+def _moments_of_points(
+    points: jax.Array, state: GMMState, num_fitted: jax.Array, strength: jax.Array
+) -> NIWPrior:
+    return _mixture_moments(state, points, num_fitted, strength)

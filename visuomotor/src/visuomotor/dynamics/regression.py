@@ -104,7 +104,6 @@ def condition_gaussian(
     return F, f, cov
 
 
-@partial(jax.jit, static_argnames=("d_in",))
 def _fit_steps(
     points: jax.Array, prior: NIWPrior, d_in: int, regularization: jax.Array
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -151,6 +150,25 @@ def step_priors(prior: DynamicsPrior | NIWPrior, points: jax.Array) -> NIWPrior:
     return _broadcast_prior(jax.tree_util.tree_map(lambda *a: jnp.stack(a), *per_step), steps, dim)
 
 
+def _given_prior(points: jax.Array, prior: NIWPrior) -> NIWPrior:
+    """`prior_fn` for a prior that does not depend on the points."""
+    return prior
+
+
+@partial(jax.jit, static_argnames=("prior_fn",))
+def _fit_all(
+    x: jax.Array, u: jax.Array, prior_fn, prior_args: tuple, regularization: jax.Array
+) -> LinearDynamics:
+    """The whole fit in one compiled call: points, per-step priors, posterior, conditioning."""
+    dx = x.shape[2]
+    points = transition_points(x, u)
+    steps, _, dim = points.shape
+    niw = _broadcast_prior(prior_fn(points, *prior_args), steps, dim)
+    F, f, cov = _fit_steps(points, niw, dx + u.shape[2], regularization)
+    pad = [(0, 1)] + [(0, 0)] * 2
+    return LinearDynamics(F=jnp.pad(F, pad), f=jnp.pad(f, pad[:2]), cov=jnp.pad(cov, pad))
+
+
 def fit_dynamics(
     x: jax.Array,
     u: jax.Array,
@@ -164,6 +182,10 @@ def fit_dynamics(
     steps; or batched over the T-1 steps), or None (least squares). Returns
     `LinearDynamics` with F (T, dX, dX+dU), f (T, dX), cov (T, dX, dX); the last step,
     which has no successor, is zero.
+
+    A prior that defines `jax_step_priors() -> (fn, args)`, with `fn(points (S, N, D),
+    *args) -> NIWPrior` a pure, hashable (module-level) function, is evaluated inside the
+    same compiled call as the fit (one dispatch per call, compiled once per shape).
     """
     x = jnp.asarray(x, dtype=jnp.float64)
     u = jnp.asarray(u, dtype=jnp.float64)
@@ -173,10 +195,15 @@ def fit_dynamics(
     du = u.shape[2]
     if horizon < 2:
         raise ValueError("need at least two time steps")
-    points = transition_points(x, u)
+    reg = jnp.asarray(regularization, dtype=jnp.float64)
     if prior is None:
         prior = NIWPrior.vague(2 * dx + du)
+    if isinstance(prior, NIWPrior):
+        return _fit_all(x, u, _given_prior, (prior,), reg)
+    jittable = getattr(prior, "jax_step_priors", None)
+    if jittable is not None:
+        fn, args = jittable()
+        return _fit_all(x, u, fn, tuple(args), reg)
+    points = transition_points(x, u)
     niw = step_priors(prior, points)
-    F, f, cov = _fit_steps(points, niw, dx + du, jnp.asarray(regularization, dtype=jnp.float64))
-    pad = [(0, 1)] + [(0, 0)] * 2
-    return LinearDynamics(F=jnp.pad(F, pad), f=jnp.pad(f, pad[:2]), cov=jnp.pad(cov, pad))
+    return _fit_all(x, u, _given_prior, (niw,), reg)
