@@ -283,8 +283,19 @@ class ActionCost(Cost):
         return 0.5 * jnp.sum(w * u * u, axis=-1)
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
 class _ResidualCost(Cost):
-    """Shared machinery of the state and end-effector costs (fields set by subclasses)."""
+    """Fields and machinery shared by the state and end-effector costs."""
+
+    target: jax.Array
+    weights: jax.Array | float = 1.0
+    penalty: Penalty = "l2"
+    alpha: float = 1e-5
+    l2_weight: float = 1.0
+    l1_weight: float = 1.0
+    log_weight: float = 1.0
+    ramp: Ramp = "constant"
+    final_weight: float = 1.0
 
     def __post_init__(self):
         if self.penalty not in PENALTIES:
@@ -326,15 +337,6 @@ class StateCost(_ResidualCost):
     target: (dX,) or (T, dX); weights: float or (dX,) (zero weights ignore a dimension).
     """
 
-    target: jax.Array
-    weights: jax.Array | float = 1.0
-    penalty: Penalty = "l2"
-    alpha: float = 1e-5
-    l2_weight: float = 1.0
-    l1_weight: float = 1.0
-    log_weight: float = 1.0
-    ramp: Ramp = "constant"
-    final_weight: float = 1.0
 
     def expand(self, inputs: CostInputs) -> CostExpansion:
         x = inputs.x
@@ -352,15 +354,7 @@ class EndEffectorCost(_ResidualCost):
     lxx = J^T hess_z J with J = ee_jac[t] (the second derivative of ee(x) is neglected).
     """
 
-    target: jax.Array
-    weights: jax.Array | float = 1.0
-    penalty: Penalty = "l12"
-    alpha: float = 1e-5
-    l2_weight: float = 1.0
-    l1_weight: float = 1.0
-    log_weight: float = 1.0
-    ramp: Ramp = "constant"
-    final_weight: float = 1.0
+    penalty: Penalty = "l12"  # the paper's end-effector penalty
 
     def expand(self, inputs: CostInputs) -> CostExpansion:
         ee, J = inputs.ee, inputs.ee_jac
