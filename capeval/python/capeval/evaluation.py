@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -209,7 +208,3 @@ def _source_name(source: Any, default: str) -> str:
         return os.fspath(source)
     return default
 
-
-def dumps_report(report: Report, *, per_image: bool = False) -> str:
-    """The report as indented JSON."""
-    return json.dumps(report.to_dict(per_image=per_image), indent=2)

@@ -90,7 +90,7 @@ class Metric(ABC):
         """pycocoevalcap's scorer interface: `gts`/`res` map image ids to lists of already
         tokenized captions (one in `res`); returns (corpus score, per-image scores)."""
         ids = list(gts)
-        if sorted(map(str, ids)) != sorted(map(str, res)):
+        if set(gts) != set(res):
             raise ValueError("gts and res must have the same image ids")
         for i in ids:
             if len(res[i]) != 1:

@@ -18,7 +18,7 @@ from visuomotor.envs import Agent, Rollout, rollout
 @dataclass(frozen=True)
 class SampleBatch:
     """N trajectories of one condition. Shapes: x (N, T, dX), u (N, T, dU), ee (N, T, dE)
-    end-effector points, ee_jac (N, T, dE, dX), final_ee (N, dE) at the last step."""
+    end-effector points, ee_jac (N, T, dE, dX)."""
 
     x: np.ndarray
     u: np.ndarray

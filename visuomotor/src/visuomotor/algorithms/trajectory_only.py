@@ -12,7 +12,7 @@ One iteration, per condition (Section 4 and Appendix A.3-A.4 of the paper):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import jax
@@ -83,7 +83,6 @@ class TrainingState:
     key: jax.Array
     samples_per_condition: int = 0
     wall_time: float = 0.0
-    history: list[dict[str, Any]] = field(default_factory=list)
 
 
 class TrajectoryOptimization:
@@ -170,7 +169,6 @@ class TrajectoryOptimization:
                    **record, "seconds": timings | {"total": elapsed},
                    "wall_time": state.wall_time}
         state.iteration += 1
-        state.history.append(metrics)
         return metrics
 
     def _fit(self, c: int, cs: ConditionState, batch: SampleBatch):
