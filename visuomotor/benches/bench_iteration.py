@@ -28,7 +28,7 @@ from visuomotor.algorithms.trajectory_only import (
     task_cost,
 )
 from visuomotor.config import from_dict
-from visuomotor.dynamics import GMMPrior, fit_dynamics, fit_initial_state
+from visuomotor.dynamics import fit_dynamics, fit_initial_state
 from visuomotor.sampling import sample
 
 STAGES = ("sampling", "cost", "gmm", "dynamics", "trajopt")
@@ -50,8 +50,9 @@ def main() -> None:
     agent = task.make_agent()
     costs = [task_cost(task, c) for c in range(task.num_conditions)]
     start = TrajectoryOptimization(from_dict({"name": "bench", "task": "arm7_peg"}), task)
-    controllers = [cs.controller for cs in start.initial_state().conditions]
-    priors = [GMMPrior(seed=c) for c in range(task.num_conditions)]
+    conditions = start.initial_state().conditions  # controllers and priors as in training
+    controllers = [cs.controller for cs in conditions]
+    priors = [cs.prior for cs in conditions]
     etas = [1.0] * task.num_conditions
     key = jax.random.PRNGKey(0)
     per_iteration = []

@@ -175,9 +175,39 @@ def test_warm_start_from_converged_model_stays_converged():
     assert warm.num_iterations == 2
     ll = np.asarray(warm.loglik)[:2]
     assert ll[1] >= ll[0] - 1e-9 * abs(ll[0])
-    np.testing.assert_allclose(ll[0], np.nanmax(np.asarray(fit.loglik)), rtol=1e-12)
+    # EM evaluates the quadratic terms from uncentred second moments: on this blob's
+    # nearly deterministic coordinate (precision ~1e8) rounding leaves ~1e-9 relative
+    np.testing.assert_allclose(ll[0], np.nanmax(np.asarray(fit.loglik)), rtol=1e-8)
     np.testing.assert_allclose(warm.state.means, fit.state.means, atol=1e-4)
     np.testing.assert_allclose(warm.state.weights, fit.state.weights, atol=1e-6)
+
+
+def test_em_statistics_match_the_direct_formulas():
+    """The E-step's sufficient-statistics form equals the log-likelihood from the
+    differences p - mu, and its M-step equals the weighted mean and covariance."""
+    from visuomotor.dynamics.gmm import _e_step, _log_gaussians, _m_step, packed_second_moments
+
+    pts = jnp.asarray(blobs(np.random.default_rng(8)))
+    pts = pts - pts.mean(axis=0)
+    state = gmm_em(pts, num_clusters=3, iterations=3).state
+    weights = jnp.ones(len(pts))
+    active = jnp.ones(3, bool)
+    objective, stats, logp = _e_step(state, pts, packed_second_moments(pts), weights,
+                                     active, jnp.asarray(0.0))
+    logjoint = _log_gaussians(state, pts) + jnp.log(state.weights)
+    direct = jax.scipy.special.logsumexp(logjoint, axis=1)
+    # uncentred quadratic terms: rounding of |p|^2 times the precision (~1e8 along the
+    # nearly deterministic coordinate) leaves ~1e-6 nats per point, ~1e-9 relative
+    np.testing.assert_allclose(logp, direct, atol=2e-6)
+    np.testing.assert_allclose(objective, direct.sum(), rtol=1e-8)
+    new = _m_step(stats, weights, active, jnp.asarray(0.0))
+    resp = np.exp(np.asarray(logjoint - direct[:, None]))
+    for k in range(3):
+        mean = resp[:, k] @ pts / resp[:, k].sum()
+        cov = (resp[:, k, None] * (pts - mean)).T @ (pts - mean) / resp[:, k].sum()
+        np.testing.assert_allclose(new.means[k], mean, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(new.covs[k], cov, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(new.weights, resp.mean(axis=0), rtol=1e-8)
 
 
 def test_clusters_that_lose_their_mass_are_reseeded():
@@ -223,7 +253,7 @@ def test_padded_em_gives_the_unpadded_fit():
     # max_iterations stops early without recompiling for another length
     short = gmm_em(padded_pts, init=init, point_weights=weights, max_iterations=2)
     assert short.num_iterations == 2 and short.loglik.shape == plain.loglik.shape
-    np.testing.assert_allclose(short.loglik[:2], plain.loglik[:2], rtol=1e-10)
+    np.testing.assert_allclose(short.loglik[:2], plain.loglik[:2], rtol=1e-8)
 
 
 def test_inv_lower_triangular():

@@ -27,6 +27,11 @@ class DynamicsConfig:
     min_samples_per_cluster: int = 40
     max_samples: int = 20
     regularization: float = 1e-6
+    #: EM iterations when the mixture starts afresh (first fit, or K changed) and when it
+    #: is warm-started from the previous iteration's fit: a warm start is already close,
+    #: its first iterations do nearly all the work (docs/benchmarks.md).
+    em_iterations: int = 100
+    warm_em_iterations: int = 3
 
 
 @dataclass(frozen=True)

@@ -115,6 +115,9 @@ class TrajectoryOptimization:
                 d = self.config.dynamics
                 prior = GMMPrior(max_samples=d.max_samples, max_clusters=d.max_clusters,
                                  min_samples_per_cluster=d.min_samples_per_cluster,
+                                 iterations=d.em_iterations,
+                                 warm_iterations=d.warm_em_iterations,
+                                 regularization=d.regularization,
                                  seed=self.config.seed * 1000 + c)
             elif self.config.dynamics.prior != "none":
                 raise ValueError(f"dynamics.prior must be 'gmm' or 'none', "

@@ -12,6 +12,14 @@ ordinary M-step would not be an exact M-step, and EM could then go downhill on t
 nearly degenerate [x, u, x'] data). A cluster whose weight falls below min_mass / K is
 re-seeded on the worst-explained point with the data's covariance; that step can lower L
 and is recorded in `GMMFit.reseeded`.
+
+Inside EM, both steps work on sufficient statistics: each point's packed second moments
+vec(p p^T) (upper triangle, D(D+1)/2 numbers) are formed once per fit, so the Mahalanobis
+terms of the E-step and the scatter of the M-step are each one matrix product over all
+points and clusters, rather than K batched products of (M, D) by (D, D). On the arm's
+1,980 x 59 transitions this halves the time of an EM iteration (the products are bound by
+memory traffic, not arithmetic). Points are centred on their mean first, so the
+uncentred moments lose no precision that matters (see `_em`).
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from visuomotor.pytree import pytree_dataclass
 
@@ -42,7 +51,8 @@ class GMMState:
 class GMMFit:
     """Result of `gmm_em`.
 
-    state: the last evaluated model (its objective is the last finite entry of loglik).
+    state: the fitted model: after the last M-step, or, when EM converged, the model the
+        last E-step evaluated (its objective is then the last finite entry of loglik).
     loglik (iterations,): penalised log-likelihood before each M-step; NaN after convergence.
     reseeded (iterations,): number of clusters re-seeded after the M-step of that iteration.
     """
@@ -75,8 +85,9 @@ def inv_lower_triangular(chol: jax.Array) -> jax.Array:
     return jax.lax.fori_loop(0, n, row, jnp.zeros_like(chol))
 
 
-def _log_gaussians(state: GMMState, points: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """log N(p_i | mu_k, Sigma_k) (M, K) and tr(Sigma_k^{-1}) (K,)."""
+def _log_gaussians(state: GMMState, points: jax.Array) -> jax.Array:
+    """log N(p_i | mu_k, Sigma_k) (M, K), from the differences p_i - mu_k (exact for any
+    points; EM uses the equivalent statistics form of `_e_step`)."""
     dim = points.shape[-1]
     chol = jnp.linalg.cholesky(state.covs)  # (K, D, D)
     # Invert each cluster's factor, then matmuls (far faster on CPU than a batched
@@ -86,52 +97,96 @@ def _log_gaussians(state: GMMState, points: jax.Array) -> tuple[jax.Array, jax.A
     z = jnp.einsum("kmd,ked->kme", diff, inv_chol)
     maha = jnp.sum(z**2, axis=2)  # (K, M)
     logdet = 2.0 * jnp.sum(jnp.log(jnp.diagonal(chol, axis1=1, axis2=2)), axis=1)
-    logn = -0.5 * (maha + logdet[:, None] + dim * math.log(2.0 * math.pi))
-    trace_inv = jnp.sum(inv_chol**2, axis=(1, 2))
-    return logn.T, trace_inv
+    return (-0.5 * (maha + logdet[:, None] + dim * math.log(2.0 * math.pi))).T
 
 
 def log_responsibilities(state: GMMState, points: jax.Array) -> jax.Array:
     """Posterior log-probabilities of each cluster for points (M, D) -> (M, K).
 
     Clusters of weight 0 (inactive padding) get -inf."""
-    logn, _ = _log_gaussians(state, points)
+    logn = _log_gaussians(state, points)
     logjoint = logn + jnp.log(state.weights)[None, :]
     return logjoint - jax.scipy.special.logsumexp(logjoint, axis=1, keepdims=True)
 
 
-def _e_step(
-    state: GMMState, points: jax.Array, point_weights: jax.Array, active: jax.Array, psi: jax.Array
-) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """-> penalised log-likelihood (), log responsibilities (M, K), log p(p_i) (M,).
+def packed_second_moments(points: jax.Array) -> jax.Array:
+    """Upper triangles of p p^T, row by row, for points (M, D) -> (D(D+1)/2, M).
 
+    Laid out feature-major, so both products of an EM iteration read it without a
+    transpose; built from whole rows of points^T (static indices), which XLA copies fast."""
+    rows, cols = np.triu_indices(points.shape[-1])
+    by_dim = points.T  # (D, M)
+    return jnp.take(by_dim, rows, axis=0) * jnp.take(by_dim, cols, axis=0)
+
+
+def _packed_upper(matrices: jax.Array, off_diagonal: float = 1.0) -> jax.Array:
+    """(K, D, D) -> (K, D(D+1)/2), the order of `packed_second_moments`; off-diagonal
+    entries times off_diagonal (2 gives p^T A p = vec(p p^T) . packed(A) for symmetric A)."""
+    rows, cols = np.triu_indices(matrices.shape[-1])  # static: jnp's would be traced
+    return matrices[:, rows, cols] * np.where(rows == cols, 1.0, off_diagonal)
+
+
+def _unpack_symmetric(packed: jax.Array, dim: int) -> jax.Array:
+    """(K, D(D+1)/2) in the order of `packed_second_moments` -> symmetric (K, D, D)."""
+    rows, cols = np.triu_indices(dim)
+    upper = jnp.zeros((packed.shape[0], dim, dim), packed.dtype).at[:, rows, cols].set(packed)
+    return upper + jnp.swapaxes(jnp.triu(upper, 1), 1, 2)
+
+
+@pytree_dataclass
+class _Statistics:
+    """Responsibility-weighted sums over the points: mass (K,), first (K, D), and the
+    packed second moments (D(D+1)/2, K)."""
+
+    mass: jax.Array
+    first: jax.Array
+    second: jax.Array
+
+
+def _e_step(
+    state: GMMState, points: jax.Array, moments: jax.Array, point_weights: jax.Array,
+    active: jax.Array, psi: jax.Array,
+) -> tuple[jax.Array, _Statistics, jax.Array]:
+    """-> penalised log-likelihood (), the statistics for the M-step, log p(p_i) (M,).
+
+    moments = packed_second_moments(points). With P_k = Sigma_k^{-1}:
+    (p - mu)^T P (p - mu) = vec(p p^T) . packed(P) - 2 p . P mu + mu . P mu.
     Points of weight 0 and inactive clusters (weight 0, mask False) do not contribute."""
-    logn, trace_inv = _log_gaussians(state, points)
-    logjoint = logn + jnp.log(state.weights)[None, :]  # -inf for inactive clusters
+    dim = points.shape[-1]
+    chol = jnp.linalg.cholesky(state.covs)
+    inv_chol = inv_lower_triangular(chol)
+    precision = jnp.einsum("kdi,kdj->kij", inv_chol, inv_chol)  # L^-T L^-1
+    p_mu = jnp.einsum("kij,kj->ki", precision, state.means)  # (K, D)
+    logdet = 2.0 * jnp.sum(jnp.log(jnp.diagonal(chol, axis1=1, axis2=2)), axis=1)
+    per_cluster = (jnp.log(state.weights)  # -inf for inactive clusters
+                   - 0.5 * (jnp.sum(p_mu * state.means, axis=1) + logdet
+                            + dim * math.log(2.0 * math.pi)))
+    # the barrier keeps XLA from fusing the gather into the product (a slow loop)
+    quadratic = jax.lax.optimization_barrier(_packed_upper(precision, 2.0)) @ moments  # (K, M)
+    logjoint = (-0.5 * quadratic.T + points @ p_mu.T) + per_cluster[None, :]  # (M, K)
     logp = jax.scipy.special.logsumexp(logjoint, axis=1)
+    trace_inv = jnp.sum(inv_chol**2, axis=(1, 2))
     objective = jnp.sum(point_weights * logp) - 0.5 * psi * jnp.sum(
         jnp.where(active, trace_inv, 0.0)
     )
-    return objective, logjoint - logp[:, None], logp
+    resp = jnp.exp(logjoint - logp[:, None]) * point_weights[:, None]  # (M, K)
+    stats = _Statistics(mass=jnp.sum(resp, axis=0), first=resp.T @ points,
+                        second=moments @ resp)
+    return objective, stats, logp
 
 
 def _m_step(
-    log_resp: jax.Array, points: jax.Array, point_weights: jax.Array, active: jax.Array,
-    psi: jax.Array,
+    stats: _Statistics, point_weights: jax.Array, active: jax.Array, psi: jax.Array
 ) -> GMMState:
-    dim = points.shape[1]
-    resp = jnp.exp(log_resp) * point_weights[:, None]  # (M, K)
-    mass = jnp.sum(resp, axis=0)  # (K,)
-    safe = jnp.maximum(mass, jnp.finfo(points.dtype).tiny)
-    means = (resp.T @ points) / safe[:, None]
-    # sqrt(r_ik) (p_i - mu_k): one symmetric product per cluster (half the work of
-    # weighting one factor and multiplying two different (K, M, D) arrays)
-    scaled = (points[None, :, :] - means[:, None, :]) * jnp.sqrt(resp).T[:, :, None]
-    scatter = jnp.einsum("kmd,kme->kde", scaled, scaled)
-    covs = (scatter + psi * jnp.eye(dim)) / safe[:, None, None]
+    dim = stats.first.shape[1]
+    safe = jnp.maximum(stats.mass, jnp.finfo(stats.first.dtype).tiny)
+    means = stats.first / safe[:, None]
+    second = _unpack_symmetric(stats.second.T, dim) / safe[:, None, None]
+    covs = (second - means[:, :, None] * means[:, None, :]
+            + psi * jnp.eye(dim) / safe[:, None, None])
     covs = 0.5 * (covs + jnp.swapaxes(covs, 1, 2))
     return _mask_clusters(
-        GMMState(weights=mass / jnp.sum(point_weights), means=means, covs=covs), active
+        GMMState(weights=stats.mass / jnp.sum(point_weights), means=means, covs=covs), active
     )
 
 
@@ -237,6 +292,12 @@ def _em(
     psi = regularization * jnp.sum(point_weights) / k
     limit = jnp.minimum(max_iterations, iterations)
     data_cov = _data_covariance(points, point_weights, regularization)
+    # EM is translation-equivariant (the penalty too); centring keeps the uncentred
+    # second moments small, so forming covariances as E[p p^T] - mu mu^T cancels little
+    centre = (point_weights @ points) / jnp.sum(point_weights)
+    points = points - centre
+    moments = packed_second_moments(points)
+    init = GMMState(weights=init.weights, means=init.means - centre, covs=init.covs)
 
     def cond(carry):
         i, _, _, _, _, done = carry
@@ -244,15 +305,17 @@ def _em(
 
     def body(carry):
         i, state, loglik, reseeded, prev_reseeded, _ = carry
-        objective, log_resp, logp = _e_step(state, points, point_weights, active, psi)
+        objective, stats, logp = _e_step(state, points, moments, point_weights, active, psi)
         loglik = loglik.at[i].set(objective)
         prev = loglik[jnp.maximum(i - 1, 0)]
         small = jnp.abs(objective - prev) <= tol * jnp.abs(prev)
         converged = (i > 0) & (prev_reseeded == 0) & small
-        done = converged | (i == limit - 1) | ~jnp.isfinite(objective)
+        # at the iteration limit the M-step still runs: its model is the best one known
+        stop = converged | ~jnp.isfinite(objective)
+        done = stop | (i == limit - 1)
 
         def advance(state: GMMState) -> tuple[GMMState, jax.Array]:
-            new = _m_step(log_resp, points, point_weights, active, psi)
+            new = _m_step(stats, point_weights, active, psi)
             new, count = _reseed(
                 new, points, point_weights, active, logp, min_mass, data_cov
             )
@@ -261,7 +324,7 @@ def _em(
         def stay(state: GMMState) -> tuple[GMMState, jax.Array]:
             return state, jnp.zeros((), jnp.int32)
 
-        state, count = jax.lax.cond(done, stay, advance, state)
+        state, count = jax.lax.cond(stop, stay, advance, state)
         reseeded = reseeded.at[i].set(count)
         return i + 1, state, loglik, reseeded, count, done
 
@@ -274,6 +337,8 @@ def _em(
         jnp.zeros((), bool),
     )
     _, state, loglik, reseeded, _, _ = jax.lax.while_loop(cond, body, carry)
+    state = _mask_clusters(GMMState(weights=state.weights, means=state.means + centre,
+                                    covs=state.covs), active)
     return GMMFit(state=state, loglik=loglik, reseeded=reseeded)
 
 
@@ -293,8 +358,9 @@ def gmm_em(
     """Fit a K-component Gaussian mixture to points (M, D) by EM.
 
     Warm-starts from `init` when given (K is then init's), else starts from k-means++
-    centres drawn with `key` (default PRNGKey(0)). Stops after `iterations` E-steps or
-    once the objective changes by at most tol * |objective| (not right after a re-seed).
+    centres drawn with `key` (default PRNGKey(0)). Runs at most `iterations` iterations
+    (E-step, M-step) and stops early once the objective changes by at most
+    tol * |objective| (not right after a re-seed).
 
     `point_weights` (M,), each 0 or 1, mark padding: points of weight 0 are ignored, so
     padding the data to a fixed size (valid points first) gives the fit of the valid
