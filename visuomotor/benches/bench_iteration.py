@@ -1,6 +1,6 @@
 """Time of one controller-learning iteration on the 7-DoF arm task, split by stage.
 
-    uv run python visuomotor/benches/bench_iteration.py [--iterations 4]
+    uv run python visuomotor/benches/bench_iteration.py [--iterations 8]
 
 arm7_peg: 4 conditions, 5 samples per condition, T = 100, dX = 26, dU = 7. Each stage
 is timed separately (after the first iteration, which compiles): sampling (MuJoCo),
@@ -42,7 +42,7 @@ def _block(tree):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--iterations", type=int, default=8)
     parser.add_argument("--samples", type=int, default=5)
     args = parser.parse_args()
 
@@ -55,9 +55,10 @@ def main() -> None:
     priors = [cs.prior for cs in conditions]
     etas = [1.0] * task.num_conditions
     key = jax.random.PRNGKey(0)
-    per_iteration = []
+    per_iteration, warm_em = [], []
     for _ in range(args.iterations):
         times = dict.fromkeys(STAGES, 0.0)
+        warm = True
         for c in range(task.num_conditions):
             key, sub = jax.random.split(key)
             t = time.perf_counter()
@@ -69,8 +70,10 @@ def main() -> None:
                                           jnp.asarray(batch.ee_jac)))
             times["cost"] += time.perf_counter() - t
             t = time.perf_counter()
+            clusters = priors[c].num_clusters
             _block(priors[c].update(x, u))
             times["gmm"] += time.perf_counter() - t
+            warm &= priors[c].num_clusters == clusters  # else EM started afresh
             t = time.perf_counter()
             dynamics = _block(fit_dynamics(x, u, priors[c]))
             initial = _block(fit_initial_state(x[:, 0], diagonal=True))
@@ -81,22 +84,31 @@ def main() -> None:
             times["trajopt"] += time.perf_counter() - t
             controllers[c], etas[c] = result.controller, float(result.eta)
         per_iteration.append(times)
+        warm_em.append(warm)
 
     n = task.num_conditions
     print(f"arm7_peg iteration ({n} conditions, {args.samples} samples, T={task.T}, "
           f"dX={task.dX}, dU={task.dU}); {platform.machine()}, {os.cpu_count()} cores, "
           f"JAX {jax.__version__} on {jax.devices()[0].platform}, {time.strftime('%Y-%m-%d')}")
-    print("| iteration | " + " | ".join(STAGES) + " | all but sampling, per condition |")
-    print("| ---: |" + " ---: |" * (len(STAGES) + 1))
-    for i, times in enumerate(per_iteration):
-        rest = sum(v for k, v in times.items() if k != "sampling") / n
+    print("| iteration | EM | " + " | ".join(STAGES) + " | all but sampling, per condition |")
+    print("| ---: | --- |" + " ---: |" * (len(STAGES) + 1))
+
+    def rest(times):
+        return sum(v for k, v in times.items() if k != "sampling") / n
+
+    for i, (times, warm) in enumerate(zip(per_iteration, warm_em, strict=True)):
         label = f"{i} (compiles)" if i == 0 else str(i)
-        print(f"| {label} | " + " | ".join(f"{times[s]:.3f} s" for s in STAGES)
-              + f" | {rest:.3f} s |")
-    steady = per_iteration[1:] or per_iteration
-    rest = np.mean([sum(v for k, v in t.items() if k != "sampling") / n for t in steady])
-    print(f"after compilation: {rest:.3f} s per condition for everything but sampling "
-          f"(goal < 0.1 s)")
+        print(f"| {label} | {'warm' if warm else 'fresh'} | "
+              + " | ".join(f"{times[s]:.3f} s" for s in STAGES) + f" | {rest(times):.3f} s |")
+    # The mixture starts afresh while the sample buffer fills and K grows (the first two
+    # iterations here); from then on every update is warm-started.
+    steady = [t for t, w in zip(per_iteration[1:], warm_em[1:], strict=True) if w]
+    compiled = per_iteration[1:] or per_iteration
+    print(f"after compilation, all iterations: {np.mean([rest(t) for t in compiled]):.3f} s "
+          f"per condition for everything but sampling (goal < 0.1 s)")
+    if steady:
+        print(f"after compilation, warm-started EM ({len(steady)} iterations): "
+              f"{np.mean([rest(t) for t in steady]):.3f} s per condition")
 
 
 if __name__ == "__main__":

@@ -200,3 +200,18 @@ def test_rendered_images_are_not_constant(name):
     r = rollout(agent, lambda t, o: np.zeros(agent.action_dim), condition=0, horizon=3)
     assert r.images.shape == (3, 64, 64, 3)
     agent.close()
+
+
+@pytest.mark.parametrize("name", ["peg2d", "peg3d"])
+def test_peg_starts_upright_above_the_centre_of_the_hole_region(name):
+    task = envs.make(name)
+    agent = task.make_agent()
+    bottoms = np.array([task.hole_bottom(c) for c in range(task.num_conditions)])
+    centre = bottoms.mean(axis=0)
+    table_top = bottoms[:, 2].max() + 0.25  # the holes are 0.25 deep (peg2d's vary in height)
+    for c in range(task.num_conditions):
+        obs = agent.reset(c)
+        tip, base = obs.ee[:3], obs.ee[3:6]
+        np.testing.assert_allclose(tip[:2], centre[:2], atol=1e-3)
+        np.testing.assert_allclose(tip[2], table_top + 0.3, atol=0.01)
+        np.testing.assert_allclose(base - tip, [0.0, 0.0, task.peg_length], atol=1e-3)

@@ -56,6 +56,24 @@ def test_bad_config_is_reported_with_the_key(tmp_path):
     assert out.returncode == 2 and "algorithm.itrations" in out.stderr
 
 
+def test_ilqg_reference_line_on_a_plot(tmp_path):
+    out = visuomotor("ilqg", "peg2d", "--conditions", "1", "--iterations", "1",
+                     "--horizon", "30", "--quiet", "-o", "ref.json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    result = json.loads((tmp_path / "ref.json").read_text())
+    assert result["task"] == "peg2d" and result["conditions"] == [1]
+    assert result["cost"][0] < result["initial_cost"][0]
+    (tmp_path / "tiny.toml").write_text(CONFIG.replace("iterations = 2", "iterations = 1"))
+    assert visuomotor("train", "tiny.toml", "--quiet", "--no-video", cwd=tmp_path).returncode == 0
+    plot = visuomotor("plot", "runs/tiny", "--reference", "ref.json", "-o", "c.png",
+                      cwd=tmp_path)
+    assert plot.returncode == 0 and (tmp_path / "c.png").is_file(), plot.stderr
+    bad = visuomotor("plot", "runs/tiny", "--reference", "tiny.toml", cwd=tmp_path)
+    assert bad.returncode == 2 and "visuomotor ilqg" in bad.stderr
+    wrong = visuomotor("ilqg", "peg9d", cwd=tmp_path)
+    assert wrong.returncode == 2 and "peg2d" in wrong.stderr
+
+
 def test_plot_rejects_a_folder_that_is_not_a_run(tmp_path):
     out = visuomotor("plot", str(tmp_path), cwd=tmp_path)
     assert out.returncode == 2 and "metrics.jsonl" in out.stderr

@@ -1,4 +1,4 @@
-"""The `visuomotor` command: train an experiment, plot runs.
+"""The `visuomotor` command: train an experiment, compute the iLQG reference, plot runs.
 
 Exit codes: 0 success, 1 the run failed, 2 bad input (config, paths, options).
 """
@@ -61,7 +61,29 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--output", "-o", type=Path, default=Path("learning_curves.png"),
                       help="image file to write (default: learning_curves.png)")
     plot.add_argument("--title", default="", help="plot title")
+    plot.add_argument("--reference", type=Path, action="append", default=[], metavar="JSON",
+                      help="draw the mean final distance of a `visuomotor ilqg` result as a "
+                      "dashed line (repeatable)")
     plot.set_defaults(run=_plot)
+
+    ilqg = verbs.add_parser(
+        "ilqg", help="the iLQG-with-the-true-model reference line of a task",
+        description="Run iLQG on the true MuJoCo model (finite-difference linearisation) "
+        "from the controller GPS starts from, on every condition of a task; write the final "
+        "distances and costs as JSON (for `visuomotor plot --reference`).",
+        epilog="example:\n  visuomotor ilqg peg3d -o runs/ilqg_peg3d.json\n"
+        "  visuomotor plot runs/peg3d-seed* --reference runs/ilqg_peg3d.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ilqg.add_argument("task", help="task name, e.g. peg3d")
+    ilqg.add_argument("--iterations", type=int, default=25,
+                      help="iLQG iterations per condition (default: 25)")
+    ilqg.add_argument("--conditions", type=int, nargs="+", metavar="C",
+                      help="condition indices (default: all)")
+    ilqg.add_argument("--horizon", type=int, help="shorter horizon T (default: the task's)")
+    ilqg.add_argument("--output", "-o", type=Path,
+                      help="JSON file to write (default: runs/ilqg_<task>.json)")
+    ilqg.add_argument("--quiet", action="store_true", help="no per-iteration log")
+    ilqg.set_defaults(run=_ilqg)
     return parser
 
 
@@ -118,8 +140,48 @@ def _plot(args: argparse.Namespace) -> int:
             return EXIT_BAD_INPUT
         name = json.loads(run.config_path.read_text())["name"]
         groups[name.split("-seed")[0]].append(run.metrics())
-    viz.overlay(dict(groups), args.output, title=args.title)
+    references = {}
+    for path in args.reference:
+        try:
+            result = json.loads(path.read_text())
+            label = f"iLQG, true model ({result['task']})"
+            references[label] = float(result["mean_final_distance"])
+        except (OSError, ValueError, KeyError) as error:
+            print(f"visuomotor: error: {path}: not a `visuomotor ilqg` result ({error}). "
+                  f"Fix: pass the JSON that `visuomotor ilqg TASK -o FILE` wrote.",
+                  file=sys.stderr)
+            return EXIT_BAD_INPUT
+    viz.overlay(dict(groups), args.output, title=args.title, reference_lines=references)
     print(f"wrote {args.output}")
+    return EXIT_OK
+
+
+def _ilqg(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from visuomotor import envs
+    from visuomotor.algorithms.ilqg import ilqg_reference
+
+    if args.task not in envs.names():
+        print(f"visuomotor: error: unknown task {args.task!r}. Fix: one of "
+              f"{', '.join(envs.names())}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    task = envs.make(args.task)
+    bad = [c for c in args.conditions or [] if not 0 <= c < task.num_conditions]
+    if bad or args.iterations < 1 or (args.horizon is not None and args.horizon < 2):
+        print(f"visuomotor: error: conditions must lie in 0..{task.num_conditions - 1}, "
+              f"--iterations >= 1, --horizon >= 2", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    output = args.output or Path("runs") / f"ilqg_{args.task}.json"
+    overrides = {} if args.horizon is None else {"horizon": args.horizon}
+    result = ilqg_reference(args.task, iterations=args.iterations, conditions=args.conditions,
+                            verbose=not args.quiet, **overrides)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = output.with_suffix(output.suffix + ".tmp")
+    tmp.write_text(json.dumps(result, indent=1))
+    tmp.replace(output)
+    print(f"{output}: final distances "
+          + ", ".join(f"{d:.3f}" for d in result["final_distance"])
+          + f" (mean {result['mean_final_distance']:.3f})")
     return EXIT_OK
 
 

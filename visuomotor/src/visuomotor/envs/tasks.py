@@ -219,12 +219,19 @@ def _disk_grid(center, radius: float, plane: str):
 # peg2d: planar; state [shoulder, elbow, wrist (passive), their velocities].
 PEG2D_HOLE_CENTER = (0.6, 0.0, -1.0)
 PEG2D_REGION_RADIUS = 0.2
-PEG2D_INIT_QPOS = (-0.8, 1.2, -0.4)  # peg hanging straight down, tip ~0.3 above the table
+# The peg starts hanging straight down over the centre of the hole region, its tip 0.3
+# above the table top of the highest hole, so every hole is within the region radius of the start
+# (starting off to one side, every condition began with a long lateral swing of the
+# passive peg, and the holes on the far side were found in some seeds only).
+PEG2D_INIT_QPOS = (-1.3374, 2.0314, -0.6939)  # tip (0.6, -0.3), base (0.6, 0.2)
 
 # peg3d: 6 DoF; hole region in the table plane.
 PEG3D_HOLE_CENTER = (0.5, 0.0, -0.7)
 PEG3D_REGION_RADIUS = 0.1
-PEG3D_INIT_QPOS = (0.0, 0.0, 0.0, -0.9, 2.0, 0.0)  # peg tilted down, tip ~0.3 above the table
+# As in peg2d: the peg vertical, its tip 0.3 above the table top over the centre of the
+# hole region, the wrist 0.7 rad inside its flex limit (from a tilted start the wrist
+# reached its limit before the peg was upright and the peg stalled on the table top).
+PEG3D_INIT_QPOS = (0.0, -1.3137, 0.0, 1.406, 1.4785, 0.0)  # tip (0.5, 0, -0.15)
 
 # arm7_peg: fixed hole, the arm base moves.
 ARM7_HOLE_POS = (0.6, 0.0, -0.7)
