@@ -56,7 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     plot = verbs.add_parser(
         "plot", help="overlay the learning curves of runs",
         description="Plot distance to target vs samples for runs; runs whose config names "
-        "share a prefix before '-seed' are averaged (mean ± std over seeds).")
+        "share a prefix before '-seed' are averaged (mean over seeds, shaded from the best to "
+        "the worst seed).")
     plot.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folders")
     plot.add_argument("--output", "-o", type=Path, default=Path("learning_curves.png"),
                       help="image file to write (default: learning_curves.png)")

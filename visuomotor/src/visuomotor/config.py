@@ -31,7 +31,7 @@ class DynamicsConfig:
     #: is warm-started from the previous iteration's fit: a warm start is already close,
     #: its first iterations do nearly all the work (docs/benchmarks.md).
     em_iterations: int = 100
-    warm_em_iterations: int = 3
+    warm_em_iterations: int = 2
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,9 @@ def learning_curve(metrics: list[dict[str, Any]], path: str | Path, title: str =
 def overlay(runs: dict[str, list[list[dict[str, Any]]]], path: str | Path, title: str = "",
             reference_lines: dict[str, float] | None = None,
             success_threshold: float | None = 0.1) -> None:
-    """Mean ± std over seeds of the mean distance, one curve per label.
+    """Mean over seeds of the mean distance over conditions, one curve per label, shaded
+    between the best and the worst seed (a range reads right on the log axis, where
+    mean - std can fall below zero).
 
     `runs[label]` holds the metrics of each seed of that label.
     """
@@ -50,9 +52,10 @@ def overlay(runs: dict[str, list[list[dict[str, Any]]]], path: str | Path, title
                 by_samples[m["samples_per_condition"]].append(float(np.mean(m["distance"])))
         xs = sorted(by_samples)
         mean = np.array([np.mean(by_samples[x]) for x in xs])
-        std = np.array([np.std(by_samples[x]) for x in xs])
+        low = np.array([np.min(by_samples[x]) for x in xs])
+        high = np.array([np.max(by_samples[x]) for x in xs])
         (line,) = ax.plot(xs, mean, lw=2, label=f"{label} ({len(seeds)} seeds)")
-        ax.fill_between(xs, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+        ax.fill_between(xs, low, high, color=line.get_color(), alpha=0.2)
     for label, value in (reference_lines or {}).items():
         ax.axhline(value, ls="--", color="gray", label=label)
     _decorate(ax, success_threshold, title)

@@ -61,7 +61,14 @@ def _mean_expansion(cost: SumCost, x, u, ee, ee_jac) -> CostExpansion:
         return trajopt.absolute_expansion(cost.expand(CostInputs(x, u, ee, ee_jac)), x, u)
 
     expansions = jax.vmap(one)(x, u, ee, ee_jac)
-    return jax.tree_util.tree_map(lambda a: jnp.mean(a, axis=0), expansions)
+    return jax.tree_util.tree_map(_mean_over_samples, expansions)
+
+
+def _mean_over_samples(a: jax.Array) -> jax.Array:
+    """Mean over the leading axis as one matrix-vector product: XLA on CPU reduces over a
+    leading axis ~10x slower (4 ms vs 0.4 ms for the arm's (5, 100, 33, 33) Hessians)."""
+    n = a.shape[0]
+    return (jnp.full((n,), 1.0 / n, a.dtype) @ a.reshape(n, -1)).reshape(a.shape[1:])
 
 
 @dataclass
@@ -126,39 +133,41 @@ class TrajectoryOptimization:
         return TrainingState(iteration=0, conditions=conditions,
                              key=jax.random.PRNGKey(self.config.seed))
 
+    #: The stages of an iteration, timed separately in `iterate`'s metrics["seconds"].
+    STAGES = ("sampling", "cost", "gmm", "dynamics", "trajopt")
+
     def iterate(self, state: TrainingState) -> dict[str, Any]:
-        """One iteration on every condition; updates `state` and returns its metrics."""
+        """One iteration on every condition; updates `state` and returns its metrics.
+
+        metrics["seconds"] holds the wall time of each of `STAGES` summed over conditions
+        (each stage waits for its JAX results, so the time is its own) and the total.
+        Conditions run one after another: running them on a thread pool was ~1.8x faster
+        on 2 cores but deadlocked XLA's CPU thread pool inside EM."""
         cfg = self.config.algorithm
         start = time.perf_counter()
-        timings = {"sampling": 0.0, "dynamics": 0.0, "trajopt": 0.0}
+        timings = dict.fromkeys(self.STAGES, 0.0)
         record: dict[str, list[float]] = {k: [] for k in
                                           ("distance", "cost", "kl", "eta", "step_mult")}
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
+
+        def timed(stage, fn, *args):
+            t = time.perf_counter()
+            out = jax.block_until_ready(fn(*args))
+            timings[stage] += time.perf_counter() - t
+            return out
+
         for c, cs in enumerate(state.conditions):
-            t0 = time.perf_counter()
-            batch = sample(self.agent, c, cs.controller, cfg.samples_per_condition, keys[c],
-                           noise_sigma=cfg.noise_sigma)
-            t1 = time.perf_counter()
-            expansion, dynamics, initial = self._fit(c, cs, batch)
-            t2 = time.perf_counter()
-            if cs.last is not None:
-                # Did the last step improve as much as its model predicted?
-                last_cost, last_dynamics, last_initial, last_controller = cs.last
-                impr = trajopt.improvement(last_controller, cs.controller, last_cost,
-                                           last_dynamics, last_initial, expansion, dynamics,
-                                           initial)
-                cs.step_mult = float(trajopt.new_step_mult(
-                    impr.predicted_impr, impr.actual_impr, cs.step_mult,
-                    cfg.min_step_mult, cfg.max_step_mult))
-            epsilon = cfg.kl_step * cs.step_mult * self.task.T
-            result = trajopt.optimize(expansion, dynamics, initial, cs.controller, epsilon,
-                                      cs.eta)
-            t3 = time.perf_counter()
+            batch = timed("sampling", sample, self.agent, c, cs.controller,
+                          cfg.samples_per_condition, keys[c], cfg.noise_sigma)
+            x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
+            expansion = timed("cost", _mean_expansion, self.costs[c], x, u,
+                              jnp.asarray(batch.ee), jnp.asarray(batch.ee_jac))
+            if cs.prior is not None:
+                timed("gmm", cs.prior.update, x, u)
+            dynamics, initial = timed("dynamics", self._fit_dynamics, cs, x, u)
+            result = timed("trajopt", self._step, cs, expansion, dynamics, initial)
             cs.last = (expansion, dynamics, initial, cs.controller)
             cs.controller, cs.eta = result.controller, float(result.eta)
-            timings["sampling"] += t1 - t0
-            timings["dynamics"] += t2 - t1
-            timings["trajopt"] += t3 - t2
             record["distance"].append(self._final_distance(c, batch))
             record["cost"].append(float(self._sample_cost(c, batch)))
             record["kl"].append(float(result.kl))
@@ -174,18 +183,28 @@ class TrajectoryOptimization:
         state.iteration += 1
         return metrics
 
-    def _fit(self, c: int, cs: ConditionState, batch: SampleBatch):
-        x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
-        expansion = _mean_expansion(self.costs[c], x, u,
-                                    jnp.asarray(batch.ee), jnp.asarray(batch.ee_jac))
+    def _fit_dynamics(self, cs: ConditionState, x, u) -> tuple[LinearDynamics, InitialState]:
+        """Per-step linear dynamics (with the condition's prior, already updated with these
+        samples) and the initial-state distribution."""
         reg = self.config.dynamics.regularization
-        if cs.prior is not None:
-            cs.prior.update(x, u)
-            dynamics = fit_dynamics(x, u, cs.prior, reg)
-        else:
-            dynamics = fit_dynamics(x, u, None, reg)
+        dynamics = fit_dynamics(x, u, cs.prior, reg)
         initial = fit_initial_state(x[:, 0], regularization=reg, diagonal=True)
-        return expansion, dynamics, initial
+        return dynamics, initial
+
+    def _step(self, cs: ConditionState, expansion, dynamics, initial) -> trajopt.TrajOptResult:
+        """Adapt the step multiplier, then solve LQR under the KL bound."""
+        cfg = self.config.algorithm
+        if cs.last is not None:
+            # Did the last step improve as much as its model predicted?
+            last_cost, last_dynamics, last_initial, last_controller = cs.last
+            impr = trajopt.improvement(last_controller, cs.controller, last_cost,
+                                       last_dynamics, last_initial, expansion, dynamics,
+                                       initial)
+            cs.step_mult = float(trajopt.new_step_mult(
+                impr.predicted_impr, impr.actual_impr, cs.step_mult,
+                cfg.min_step_mult, cfg.max_step_mult))
+        epsilon = cfg.kl_step * cs.step_mult * self.task.T
+        return trajopt.optimize(expansion, dynamics, initial, cs.controller, epsilon, cs.eta)
 
     def _final_distance(self, c: int, batch: SampleBatch) -> float:
         """Mean over samples of the distance to the target at the last step."""

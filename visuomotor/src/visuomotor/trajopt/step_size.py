@@ -78,6 +78,7 @@ class Improvement:
     actual_impr: jax.Array
 
 
+@jax.jit
 def improvement(
     prev_controller: LinearGaussianController,
     new_controller: LinearGaussianController,
@@ -92,7 +93,8 @@ def improvement(
 
     prev_*: the cost expansion, dynamics and initial state fitted from the samples of
     `prev_controller` (those `new_controller` was optimised on); cur_*: those fitted from
-    the samples of `new_controller`. Shapes as in `expected_cost`.
+    the samples of `new_controller`. Shapes as in `expected_cost`. One compiled program
+    (the three forward passes, not three dispatches).
     """
     previous = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, prev_controller))
     predicted = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, new_controller))
