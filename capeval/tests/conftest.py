@@ -65,3 +65,24 @@ def official(java_available) -> Callable[[list[str]], list[str]]:
     from oracle import official_tokenize
 
     return official_tokenize
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request, tmp_path) -> str:
+    """An empty database for the server, migrated to the newest revision: a SQLite file,
+    then the PostgreSQL server named by CAPEVAL_TEST_POSTGRES_URL (CI starts one with
+    `eval "$(.ci/start-postgres)"`; skipped locally, an error under CI, without it)."""
+    from alembic import command
+
+    from capeval.server.core.db import alembic_config, migrate
+
+    if request.param == "sqlite":
+        url = f"sqlite:///{tmp_path / 'server.db'}"
+    else:
+        url = os.environ.get("CAPEVAL_TEST_POSTGRES_URL", "")
+        if not url:
+            _missing("no PostgreSQL server: set CAPEVAL_TEST_POSTGRES_URL")
+    command.downgrade(alembic_config(url), "base")  # whatever an aborted test left
+    migrate(url)
+    yield url
+    command.downgrade(alembic_config(url), "base")

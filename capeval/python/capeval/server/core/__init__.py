@@ -1,0 +1,1 @@
+"""Server infrastructure: database engines, sessions and migrations."""

@@ -1,0 +1,282 @@
+"""The server's schema (SQLAlchemy 2, typed mappings) and the submission lifecycle.
+
+challenge -> splits -> reference sets; teams -> members, API tokens, submissions ->
+scores (one per reference set of the split) ; a team's publication per split names the
+scored submission it shows on the public leaderboard.
+
+Large payloads (results files, reference captions, per-image scores) are stored as
+gzip-compressed JSON in binary columns, so a submission row and everything computed
+from it live in one database that backups and transactions cover. Every change to this
+file needs an Alembic migration (`alembic/versions/`); a test compares the migrated
+schema with these models.
+"""
+
+from __future__ import annotations
+
+import enum
+import gzip
+import json
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    DateTime,
+    Enum,
+    ForeignKey,
+    Integer,
+    LargeBinary,
+    MetaData,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+# Stable constraint names, so that migrations can name what they alter on every database.
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+def pack_json(value: Any) -> bytes:
+    """JSON, UTF-8, gzip: the format of the binary payload columns."""
+    return gzip.compress(json.dumps(value, ensure_ascii=False).encode("utf-8"), mtime=0)
+
+
+def unpack_json(blob: bytes) -> Any:
+    return json.loads(gzip.decompress(blob).decode("utf-8"))
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+
+
+def _enum(cls: type[enum.Enum]) -> Enum:
+    """A string column holding the enum's values ("team", "scored"), checked by the
+    database, portable (no native ENUM type to migrate on PostgreSQL)."""
+    return Enum(cls, native_enum=False, length=16, create_constraint=True,
+                values_callable=lambda members: [m.value for m in members])
+
+
+def _timestamp() -> Mapped[datetime]:
+    return mapped_column(DateTime(timezone=True), default=utcnow, nullable=False)
+
+
+class Challenge(Base):
+    __tablename__ = "challenges"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    slug: Mapped[str] = mapped_column(String(64), unique=True)
+    title: Mapped[str] = mapped_column(String(200))
+    description: Mapped[str] = mapped_column(Text, default="")
+    created_at: Mapped[datetime] = _timestamp()
+
+    splits: Mapped[list[Split]] = relationship(back_populates="challenge",
+                                               cascade="all, delete-orphan")
+
+
+class Split(Base):
+    """A set of images teams submit captions for. A public split returns per-image scores
+    to the submitting team; a private one returns corpus scores only and never reveals
+    its references."""
+
+    __tablename__ = "splits"
+    __table_args__ = (UniqueConstraint("challenge_id", "name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    challenge_id: Mapped[int] = mapped_column(ForeignKey("challenges.id", ondelete="CASCADE"))
+    #: As COCO names its files: "val2014", "test2014", ...
+    name: Mapped[str] = mapped_column(String(64))
+    public: Mapped[bool] = mapped_column(Boolean, default=False)
+    #: Submissions per team: per UTC day and in total (None: unlimited).
+    daily_limit: Mapped[int | None] = mapped_column(Integer, default=1)
+    total_limit: Mapped[int | None] = mapped_column(Integer, default=5)
+
+    challenge: Mapped[Challenge] = relationship(back_populates="splits")
+    reference_sets: Mapped[list[ReferenceSet]] = relationship(back_populates="split",
+                                                              cascade="all, delete-orphan")
+
+
+class ReferenceSet(Base):
+    """Reference captions of a split, e.g. "c5" (5 per image) or "c40" (40 per image for
+    a subset). `captions` holds {image_id: [caption, ...]} packed (see `pack_json`)."""
+
+    __tablename__ = "reference_sets"
+    __table_args__ = (UniqueConstraint("split_id", "name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    split_id: Mapped[int] = mapped_column(ForeignKey("splits.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(32))
+    refs_per_image: Mapped[int] = mapped_column(Integer)
+    num_images: Mapped[int] = mapped_column(Integer)
+    #: SHA-256 of the packed captions: names the exact references in score signatures.
+    checksum: Mapped[str] = mapped_column(String(64))
+    captions: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
+    created_at: Mapped[datetime] = _timestamp()
+
+    split: Mapped[Split] = relationship(back_populates="reference_sets")
+
+
+class Team(Base):
+    __tablename__ = "teams"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), unique=True)
+    created_at: Mapped[datetime] = _timestamp()
+
+    members: Mapped[list[Member]] = relationship(back_populates="team",
+                                                 cascade="all, delete-orphan")
+    tokens: Mapped[list[ApiToken]] = relationship(back_populates="team",
+                                                  cascade="all, delete-orphan")
+
+
+class Member(Base):
+    __tablename__ = "members"
+    __table_args__ = (UniqueConstraint("team_id", "email"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(100))
+    email: Mapped[str] = mapped_column(String(254))
+
+    team: Mapped[Team] = relationship(back_populates="members")
+
+
+class Role(enum.StrEnum):
+    TEAM = "team"  # acts for its team
+    ADMIN = "admin"  # manages challenges, splits, teams and reference sets
+
+
+class ApiToken(Base):
+    """A bearer token. Only its SHA-256 is stored (see `capeval.server.tokens`); `prefix`
+    (the first characters) lets people tell their tokens apart."""
+
+    __tablename__ = "api_tokens"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    role: Mapped[Role] = mapped_column(_enum(Role))
+    team_id: Mapped[int | None] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"))
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    prefix: Mapped[str] = mapped_column(String(16))
+    label: Mapped[str] = mapped_column(String(100), default="")
+    created_at: Mapped[datetime] = _timestamp()
+    revoked_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+
+    team: Mapped[Team | None] = relationship(back_populates="tokens")
+
+
+class Status(enum.StrEnum):
+    RECEIVED = "received"
+    VALIDATED = "validated"
+    QUEUED = "queued"
+    SCORING = "scoring"
+    SCORED = "scored"
+    FAILED = "failed"
+
+
+#: The lifecycle: received -> validated -> queued -> scoring -> scored | failed. A job
+#: interrupted while scoring goes back to queued (retried); scored and failed
+#: submissions can be queued again (rescoring after a metric upgrade).
+TRANSITIONS: dict[Status, frozenset[Status]] = {
+    Status.RECEIVED: frozenset({Status.VALIDATED, Status.FAILED}),
+    Status.VALIDATED: frozenset({Status.QUEUED, Status.FAILED}),
+    Status.QUEUED: frozenset({Status.SCORING, Status.FAILED}),
+    Status.SCORING: frozenset({Status.SCORED, Status.FAILED, Status.QUEUED}),
+    Status.SCORED: frozenset({Status.QUEUED}),
+    Status.FAILED: frozenset({Status.QUEUED}),
+}
+
+
+class LifecycleError(ValueError):
+    """A status change the lifecycle does not allow."""
+
+
+class Submission(Base):
+    __tablename__ = "submissions"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"),
+                                         index=True)
+    split_id: Mapped[int] = mapped_column(ForeignKey("splits.id", ondelete="CASCADE"),
+                                          index=True)
+    status: Mapped[Status] = mapped_column(_enum(Status), default=Status.RECEIVED, index=True)
+    #: Why it failed, in words a team can act on (None unless failed).
+    reason: Mapped[str | None] = mapped_column(Text)
+    method_name: Mapped[str] = mapped_column(String(200), default="")
+    description: Mapped[str] = mapped_column(Text, default="")
+    paper_url: Mapped[str | None] = mapped_column(String(500))
+    filename: Mapped[str] = mapped_column(String(255))
+    #: The uploaded COCO results list, packed (see `pack_json`).
+    results: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
+    num_captions: Mapped[int] = mapped_column(Integer, default=0)
+    #: Scoring attempts started (a crashed worker's job is retried).
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    created_at: Mapped[datetime] = _timestamp()
+    updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow,
+                                                 onupdate=utcnow)
+
+    team: Mapped[Team] = relationship()
+    split: Mapped[Split] = relationship()
+    scores: Mapped[list[Score]] = relationship(back_populates="submission",
+                                               cascade="all, delete-orphan")
+
+    def advance(self, status: Status, reason: str | None = None) -> None:
+        """Move to `status`; raises `LifecycleError` for a change the lifecycle forbids.
+        Failing needs a reason; any other status clears it."""
+        status = Status(status)
+        if status not in TRANSITIONS[self.status]:
+            raise LifecycleError(f"submission {self.id}: cannot go from {self.status} to "
+                                 f"{status}")
+        if status is Status.FAILED and not reason:
+            raise LifecycleError(f"submission {self.id}: a failed submission needs a reason")
+        self.status = status
+        self.reason = reason if status is Status.FAILED else None
+
+
+class Score(Base):
+    """The scores of one submission against one reference set of its split."""
+
+    __tablename__ = "scores"
+    __table_args__ = (UniqueConstraint("submission_id", "reference_set_id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    submission_id: Mapped[int] = mapped_column(
+        ForeignKey("submissions.id", ondelete="CASCADE"))
+    reference_set_id: Mapped[int] = mapped_column(
+        ForeignKey("reference_sets.id", ondelete="CASCADE"))
+    #: {"Bleu_4": 0.19, "CIDEr": 0.6, ...}
+    corpus: Mapped[dict[str, float]] = mapped_column(JSON)
+    #: Per-image scores, packed; stored for public splits only.
+    per_image: Mapped[bytes | None] = mapped_column(LargeBinary, deferred=True)
+    #: What was computed (tokenizer, metric versions, parameters, references checksum).
+    signature: Mapped[str] = mapped_column(String(500))
+    created_at: Mapped[datetime] = _timestamp()
+
+    submission: Mapped[Submission] = relationship(back_populates="scores")
+    reference_set: Mapped[ReferenceSet] = relationship()
+
+
+class Publication(Base):
+    """The scored submission a team shows on a split's public leaderboard (at most one)."""
+
+    __tablename__ = "publications"
+    __table_args__ = (UniqueConstraint("team_id", "split_id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"))
+    split_id: Mapped[int] = mapped_column(ForeignKey("splits.id", ondelete="CASCADE"))
+    submission_id: Mapped[int] = mapped_column(
+        ForeignKey("submissions.id", ondelete="CASCADE"))
+    published_at: Mapped[datetime] = _timestamp()
+
+    submission: Mapped[Submission] = relationship()
