@@ -1,0 +1,1 @@
+"""What the server does with its data: scoring submissions (more to come)."""

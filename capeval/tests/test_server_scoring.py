@@ -1,0 +1,123 @@
+"""Scoring a submission with the library, on SQLite and PostgreSQL."""
+
+from __future__ import annotations
+
+import pytest
+
+import capeval
+from capeval.server.core.db import make_engine, session_factory
+from capeval.server.models import (
+    Challenge,
+    Score,
+    Split,
+    Status,
+    Submission,
+    Team,
+    pack_json,
+    unpack_json,
+)
+from capeval.server.services.references import add_reference_set
+from capeval.server.services.scoring import score_submission
+
+REFS = {
+    1: ["a dog runs on the grass", "a brown dog running", "dog in a park"],
+    2: ["two people ride bikes", "cyclists on a road", "people riding bicycles"],
+    3: ["a plate of food", "a meal on a table", "food served on a white plate"],
+}
+RESULTS = [{"image_id": 1, "caption": "a dog running on grass"},
+           {"image_id": 2, "caption": "people riding bikes on a road"},
+           {"image_id": 3, "caption": "a white plate with food"}]
+
+
+@pytest.fixture
+def sessions(database_url):
+    engine = make_engine(database_url)
+    yield session_factory(engine)
+    engine.dispose()
+
+
+def _queued(sessions, public=True, results=RESULTS, reference_sets=(("c5", REFS),)):
+    """A queued submission in a challenge of its own."""
+    with sessions.begin() as session:
+        n = session.query(Challenge).count()
+        split = Split(challenge=Challenge(slug=f"coco{n}", title="COCO"), name="val2014",
+                      public=public)
+        for name, refs in reference_sets:
+            add_reference_set(session, split, name, refs)
+        sub = Submission(team=Team(name=f"team {n}"), split=split, filename="r.json",
+                         results=pack_json(results), num_captions=len(results))
+        session.add(sub)
+        session.flush()
+        sub.advance(Status.VALIDATED)
+        sub.advance(Status.QUEUED)
+        return sub.id
+
+
+def _scores(sessions, sub_id):
+    with sessions() as session:
+        sub = session.get(Submission, sub_id)
+        rows = session.query(Score).filter_by(submission_id=sub_id).order_by(Score.id).all()
+        return sub, [(r.reference_set.name, r.corpus, r.per_image, r.signature) for r in rows]
+
+
+def test_public_split_scores_equal_the_library_and_keep_per_image(sessions):
+    sub_id = _queued(sessions)
+    assert score_submission(sessions, sub_id) is Status.SCORED
+    sub, rows = _scores(sessions, sub_id)
+    direct = capeval.evaluate(REFS, RESULTS)
+    assert sub.status is Status.SCORED and sub.attempts == 1 and sub.reason is None
+    [(name, corpus, per_image, signature)] = rows
+    assert name == "c5" and corpus == direct.scores
+    assert unpack_json(per_image) == {str(i): v for i, v in direct.per_image.items()}
+    assert signature.startswith(direct.signature) and "|refs:c5:" in signature
+
+
+def test_private_split_keeps_no_per_image_scores_and_c40_scores_its_subset(sessions):
+    subset = {1: REFS[1] * 2, 3: REFS[3] * 2}
+    sub_id = _queued(sessions, public=False, reference_sets=(("c5", REFS), ("c40", subset)))
+    assert score_submission(sessions, sub_id) is Status.SCORED
+    _, rows = _scores(sessions, sub_id)
+    assert [r[0] for r in rows] == ["c5", "c40"]
+    assert all(per_image is None for _, _, per_image, _ in rows)
+    only = [r for r in RESULTS if r["image_id"] in subset]
+    assert rows[1][1] == capeval.evaluate(subset, only).scores
+
+
+def test_scored_exactly_once_and_a_crashed_job_is_redone(sessions):
+    sub_id = _queued(sessions)
+    assert score_submission(sessions, sub_id) is Status.SCORED
+    assert score_submission(sessions, sub_id) is Status.SCORED  # a duplicate delivery
+    sub, rows = _scores(sessions, sub_id)
+    assert sub.attempts == 1 and len(rows) == 1
+    # a worker that died mid-job leaves the submission in "scoring"; the retry redoes it
+    other_id = _queued(sessions)
+    with sessions.begin() as session:
+        other = session.get(Submission, other_id)
+        other.advance(Status.SCORING)
+        other.attempts = 1
+    assert score_submission(sessions, other_id) is Status.SCORED
+    sub, rows = _scores(sessions, other_id)
+    assert sub.attempts == 2 and len(rows) == 1
+
+
+def test_failures_carry_a_reason_a_team_can_act_on(sessions):
+    sub_id = _queued(sessions, results=RESULTS[:2])
+    assert score_submission(sessions, sub_id) is Status.FAILED
+    sub, rows = _scores(sessions, sub_id)
+    assert "no caption for 1 of its 3 images (3)" in sub.reason and rows == []
+    sub_id = _queued(sessions, reference_sets=())
+    assert score_submission(sessions, sub_id) is Status.FAILED
+    assert "no reference set" in _scores(sessions, sub_id)[0].reason
+
+
+def test_reference_sets_are_checked_and_fingerprinted(sessions):
+    with sessions.begin() as session:
+        split = Split(challenge=Challenge(slug="c", title="C"), name="val2014")
+        with pytest.raises(ValueError, match="no images"):
+            add_reference_set(session, split, "c5", {})
+        with pytest.raises(ValueError, match="without captions"):
+            add_reference_set(session, split, "c5", {1: []})
+        a = add_reference_set(session, split, "c5", REFS)
+        b = add_reference_set(session, split, "c40", dict(REFS))
+        assert a.checksum == b.checksum and len(a.checksum) == 64
+        assert (a.num_images, a.refs_per_image) == (3, 3)
