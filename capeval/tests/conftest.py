@@ -86,3 +86,13 @@ def database_url(request, tmp_path) -> str:
     migrate(url)
     yield url
     command.downgrade(alembic_config(url), "base")
+
+
+@pytest.fixture
+def sessions(database_url):
+    """A session factory on the `database_url` database."""
+    from capeval.server.core.db import make_engine, session_factory
+
+    engine = make_engine(database_url)
+    yield session_factory(engine)
+    engine.dispose()

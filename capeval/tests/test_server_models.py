@@ -10,7 +10,13 @@ from alembic.migration import MigrationContext
 from sqlalchemy import inspect, text
 from sqlalchemy.exc import IntegrityError
 
-from capeval.server.core.db import alembic_config, make_engine, migrate, session_factory
+from capeval.server.core.db import (
+    alembic_config,
+    make_engine,
+    migrate,
+    ours,
+    session_factory,
+)
 from capeval.server.models import (
     Base,
     Challenge,
@@ -38,13 +44,15 @@ def db(database_url):
 def test_migrations_build_exactly_the_schema_of_the_models(db):
     url, engine, _ = db
     with engine.connect() as connection:
-        diff = compare_metadata(MigrationContext.configure(connection), Base.metadata)
+        context = MigrationContext.configure(connection, opts={"include_name": ours})
+        diff = compare_metadata(context, Base.metadata)
     assert diff == [], diff
     assert set(inspect(engine).get_table_names()) >= {
         "challenges", "splits", "reference_sets", "teams", "members", "api_tokens",
         "submissions", "scores", "publications", "alembic_version"}
     command.downgrade(alembic_config(url), "base")
-    assert inspect(make_engine(url)).get_table_names() == ["alembic_version"]
+    left = [t for t in inspect(make_engine(url)).get_table_names() if ours(t, "table", {})]
+    assert left == ["alembic_version"]
     migrate(url)  # and up again
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from alembic import context
 from sqlalchemy import engine_from_config, pool
 
+from capeval.server.core.db import ours
 from capeval.server.models import Base
 
 config = context.config
@@ -14,7 +15,7 @@ target_metadata = Base.metadata
 def run_migrations_offline() -> None:
     context.configure(url=config.get_main_option("sqlalchemy.url"),
                       target_metadata=target_metadata, literal_binds=True,
-                      render_as_batch=True)
+                      render_as_batch=True, include_name=ours)
     with context.begin_transaction():
         context.run_migrations()
 
@@ -25,7 +26,7 @@ def run_migrations_online() -> None:
     with connectable.connect() as connection:
         # batch mode: SQLite can only alter a table by copying it
         context.configure(connection=connection, target_metadata=target_metadata,
-                          render_as_batch=True)
+                          render_as_batch=True, include_name=ours)
         with context.begin_transaction():
             context.run_migrations()
 

@@ -36,6 +36,13 @@ def session_factory(engine: Engine) -> sessionmaker[Session]:
     return sessionmaker(engine, expire_on_commit=False)
 
 
+def ours(name: str | None, type_: str, parent_names: dict) -> bool:
+    """Alembic's `include_name` filter: the task queue's tables (procrastinate_*) share
+    the database but are procrastinate's to migrate, not ours."""
+    table = name if type_ == "table" else parent_names.get("table_name")
+    return not (table or "").startswith("procrastinate_")
+
+
 def alembic_config(url: str) -> Config:
     config = Config()
     config.set_main_option("script_location", str(MIGRATIONS))
