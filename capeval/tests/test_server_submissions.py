@@ -59,6 +59,7 @@ def test_a_valid_upload_is_stored_queued(sessions, split_and_team):
     (json.dumps([*RESULTS, {"image_id": 99, "caption": "x"}]).encode(), 422, "image id 99"),
     (json.dumps([*RESULTS, RESULTS[0]]).encode(), 422, "image_id 1"),
     (json.dumps([{"image_id": "one", "caption": 3}, *RESULTS[1:]]).encode(), 422, "results[0]"),
+    (b"[" * 400 + b"]" * 400, 422, "nested too deeply"),
     (b"x" * 2000, 413, "more than the limit of 1,000"),
 ])
 def test_bad_uploads_are_refused_with_every_problem_and_leave_no_trace(
