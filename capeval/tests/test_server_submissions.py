@@ -59,7 +59,6 @@ def test_a_valid_upload_is_stored_queued(sessions, split_and_team):
     (json.dumps([*RESULTS, {"image_id": 99, "caption": "x"}]).encode(), 422, "image id 99"),
     (json.dumps([*RESULTS, RESULTS[0]]).encode(), 422, "image_id 1"),
     (json.dumps([{"image_id": "one", "caption": 3}, *RESULTS[1:]]).encode(), 422, "results[0]"),
-    (b"[" * 400 + b"]" * 400, 422, "nested too deeply"),
     (b"x" * 2000, 413, "more than the limit of 1,000"),
 ])
 def test_bad_uploads_are_refused_with_every_problem_and_leave_no_trace(
@@ -70,6 +69,12 @@ def test_bad_uploads_are_refused_with_every_problem_and_leave_no_trace(
     assert expected in str(refused.value), str(refused.value)
     assert all(p.startswith("captions_val2014_x_results.json") for p in refused.value.problems)
     assert _count(sessions) == 0
+
+
+def test_deeply_nested_json_is_refused_not_a_server_error(sessions, split_and_team):
+    with pytest.raises(SubmissionRefused, match="nested too deeply") as refused:
+        _receive(sessions, split_and_team, b"[" * 100_000 + b"]" * 100_000)
+    assert refused.value.status == 422 and _count(sessions) == 0
 
 
 def test_daily_and_total_limits(sessions, split_and_team):
