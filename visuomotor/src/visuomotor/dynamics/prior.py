@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from visuomotor.dynamics.gmm import GMMFit, GMMState, _em, kmeanspp_init, log_responsibilities
-from visuomotor.dynamics.regression import NIWPrior
+from visuomotor.dynamics.regression import NIWPrior, transition_points
 
 
 @jax.jit
@@ -53,7 +53,7 @@ class GMMPrior:
 
     Implements `DynamicsPrior` (`step_prior`, and `step_priors` batched over steps).
     Number of clusters: K = max(2, min(max_clusters, floor(M / min_samples_per_cluster)))
-    with M = N_kept * (T - 1) transitions. EM runs at most `iterations` E-steps from a
+    with M = N_kept * (T - 1) transitions. EM runs at most `iterations` iterations from a
     k-means++ start (first fit, or K changed) and at most `warm_iterations` when
     warm-started from the previous fit (None: `iterations`).
     """
@@ -115,9 +115,9 @@ class GMMPrior:
         else:
             self._x = np.concatenate([self._x, x])[-self.max_samples :]
             self._u = np.concatenate([self._u, u])[-self.max_samples :]
-        # [x_t, u_t, x_{t+1}], step-major as in `transition_points`, padded to capacity
+        # [x_t, u_t, x_{t+1}], step-major, padded to capacity
         xs, us = self._x, self._u
-        pts = np.concatenate([xs[:, :-1], us[:, :-1], xs[:, 1:]], axis=-1).swapaxes(0, 1)
+        pts = np.asarray(transition_points(xs, us))
         pts = pts.reshape(-1, pts.shape[-1])
         num = pts.shape[0]
         capacity = max(num, self.max_samples * (xs.shape[1] - 1))

@@ -47,7 +47,8 @@ def score_submission(sessions: sessionmaker[Session], submission_id: int) -> Sta
                       for rs in reference_sets]
 
     try:
-        computed = [_score(results, *reference, public=public) for reference in references]
+        loaded = io.load_results(results)
+        computed = [_score(loaded, *reference, public=public) for reference in references]
         if not computed:
             raise ValueError("the split has no reference set yet; the organisers must "
                              "load one (capeval admin) before submissions can be scored")
@@ -68,11 +69,11 @@ def score_submission(sessions: sessionmaker[Session], submission_id: int) -> Sta
         return sub.status
 
 
-def _score(results: list, reference_set_id: int, name: str, checksum: str,
+def _score(loaded: dict[int, str], reference_set_id: int, name: str, checksum: str,
            captions: dict[str, list[str]], *, public: bool) -> dict:
-    """The Score fields of `results` against one reference set (its images only)."""
+    """The Score fields of the loaded results (image id -> caption) against one reference
+    set (its images only)."""
     refs = {int(image_id): caps for image_id, caps in captions.items()}
-    loaded = io.load_results(results)
     missing = sorted(set(refs) - set(loaded))
     if missing:
         shown = ", ".join(map(str, missing[:5])) + (" ..." if len(missing) > 5 else "")
