@@ -96,3 +96,20 @@ def sessions(database_url):
     engine = make_engine(database_url)
     yield session_factory(engine)
     engine.dispose()
+
+
+@pytest.fixture
+def server(sessions, database_url):
+    """A running app (in-process scoring) on the `database_url` database with the
+    challenge of `server_data.make_challenge`: yields (TestClient, tokens)."""
+    from fastapi.testclient import TestClient
+    from server_data import make_challenge
+
+    from capeval.server.core.config import load_settings
+    from capeval.server.main import create_app
+
+    tokens = make_challenge(sessions)
+    app = create_app(load_settings(database_url=database_url, queue="in-process",
+                                   log_format="text"), configure_logs=False)
+    with TestClient(app) as client:
+        yield client, tokens

@@ -32,3 +32,60 @@ def queued_submission(sessions, public=True, results=RESULTS, reference_sets=(("
         return sub.id
 
 
+
+
+#: References of the private split: words that appear nowhere else, so a test can look
+#: for them in every response.
+PRIVATE_REFS = {
+    11: ["a quokka juggles xylophones", "quokka with a xylophone", "the xylophone quokka"],
+    12: ["zeppelin over a marmalade lake", "a marmalade zeppelin", "lake of marmalade"],
+    13: ["a narwhal plays the theremin", "theremin narwhal", "narwhal and theremin music"],
+}
+PRIVATE_RESULTS = [{"image_id": 11, "caption": "an animal with a musical instrument"},
+                   {"image_id": 12, "caption": "an airship over a lake"},
+                   {"image_id": 13, "caption": "a whale making music"}]
+#: A second, larger reference set of the public split ("c40"-like: more refs, fewer images).
+C40_REFS = {1: REFS[1] + ["a dog on grass", "a happy dog outside"],
+            2: REFS[2] + ["bicycle riders on the street", "two cyclists"]}
+
+
+def results_json(results=RESULTS) -> bytes:
+    import json
+
+    return json.dumps(results).encode()
+
+
+def make_challenge(sessions, *, daily_limit=None, total_limit=None) -> dict[str, str]:
+    """Challenge "coco": public val2014 (c5 and c40) and private test2014; teams alpha and
+    beta; returns tokens {"alpha": ..., "beta": ..., "admin": ...}."""
+    from capeval.server.services import admin
+
+    with sessions.begin() as session:
+        challenge = admin.create_challenge(session, "coco", "COCO Captions", "Caption images.")
+        val = admin.add_split(session, challenge, "val2014", public=True,
+                              daily_limit=daily_limit, total_limit=total_limit)
+        test = admin.add_split(session, challenge, "test2014", public=False,
+                               daily_limit=daily_limit, total_limit=total_limit)
+        add_reference_set(session, val, "c5", REFS)
+        add_reference_set(session, val, "c40", C40_REFS)
+        add_reference_set(session, test, "c5", PRIVATE_REFS)
+        tokens = {}
+        for name in ("alpha", "beta"):
+            tokens[name] = admin.issue(session, team=admin.create_team(session, name))
+        tokens["admin"] = admin.issue(session, admin=True)
+    return tokens
+
+
+def bearer(token: str) -> dict[str, str]:
+    return {"Authorization": f"Bearer {token}"}
+
+
+def zip_of(files: dict[str, bytes]) -> bytes:
+    import io
+    import zipfile
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in files.items():
+            archive.writestr(name, data)
+    return buffer.getvalue()

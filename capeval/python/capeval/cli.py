@@ -1,4 +1,5 @@
-"""The `capeval` command: score COCO results files, tokenize captions.
+"""The `capeval` command: score COCO results files, tokenize captions; the server's
+verbs (serve, worker, submit, admin) are in `server_cli`.
 
 Exit codes: 0 success, 1 scoring failed, 2 bad input (unreadable or invalid files, bad
 options). Errors go to stderr and name the file, the item and the fix.
@@ -76,6 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
         "tokenizer, lowercased, punctuation removed) as one line on stdout.",
     )
     tok.set_defaults(run=_tokenize)
+
+    from capeval import server_cli  # serve, worker, submit, admin: imports on use
+
+    server_cli.add_verbs(verbs)
     return parser
 
 

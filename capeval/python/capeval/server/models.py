@@ -30,6 +30,7 @@ from sqlalchemy import (
     MetaData,
     String,
     Text,
+    TypeDecorator,
     UniqueConstraint,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
@@ -68,8 +69,24 @@ def _enum(cls: type[enum.Enum]) -> Enum:
                 values_callable=lambda members: [m.value for m in members])
 
 
+class UTCDateTime(TypeDecorator):
+    """A timestamp that comes back timezone-aware (UTC) on every database: SQLite keeps
+    no time zone, so its values are marked UTC on the way out."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value, dialect):
+        return value.astimezone(UTC) if value is not None and value.tzinfo else value
+
+    def process_result_value(self, value, dialect):
+        if value is not None and value.tzinfo is None:
+            return value.replace(tzinfo=UTC)
+        return value
+
+
 def _timestamp() -> Mapped[datetime]:
-    return mapped_column(DateTime(timezone=True), default=utcnow, nullable=False)
+    return mapped_column(UTCDateTime, default=utcnow, nullable=False)
 
 
 class Challenge(Base):
@@ -82,7 +99,8 @@ class Challenge(Base):
     created_at: Mapped[datetime] = _timestamp()
 
     splits: Mapped[list[Split]] = relationship(back_populates="challenge",
-                                               cascade="all, delete-orphan")
+                                               cascade="all, delete-orphan",
+                                               order_by="Split.id")
 
 
 class Split(Base):
@@ -99,12 +117,14 @@ class Split(Base):
     name: Mapped[str] = mapped_column(String(64))
     public: Mapped[bool] = mapped_column(Boolean, default=False)
     #: Submissions per team: per UTC day and in total (None: unlimited).
-    daily_limit: Mapped[int | None] = mapped_column(Integer, default=1)
-    total_limit: Mapped[int | None] = mapped_column(Integer, default=5)
+    #: No column default: None is a real value here (the services' default is 1 and 5).
+    daily_limit: Mapped[int | None] = mapped_column(Integer)
+    total_limit: Mapped[int | None] = mapped_column(Integer)
 
     challenge: Mapped[Challenge] = relationship(back_populates="splits")
     reference_sets: Mapped[list[ReferenceSet]] = relationship(back_populates="split",
-                                                              cascade="all, delete-orphan")
+                                                              cascade="all, delete-orphan",
+                                                              order_by="ReferenceSet.id")
 
 
 class ReferenceSet(Base):
@@ -170,7 +190,7 @@ class ApiToken(Base):
     prefix: Mapped[str] = mapped_column(String(16))
     label: Mapped[str] = mapped_column(String(100), default="")
     created_at: Mapped[datetime] = _timestamp()
-    revoked_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
 
     team: Mapped[Team | None] = relationship(back_populates="tokens")
 
@@ -222,8 +242,7 @@ class Submission(Base):
     #: Scoring attempts started (a crashed worker's job is retried).
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     created_at: Mapped[datetime] = _timestamp()
-    updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow,
-                                                 onupdate=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
 
     team: Mapped[Team] = relationship()
     split: Mapped[Split] = relationship()

@@ -12,6 +12,7 @@ twice (a retry after a crash, a recovery sweep) still scores a submission once.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import queue
 import threading
@@ -30,7 +31,16 @@ QUEUE_NAME = "scoring"
 
 
 class ScoringQueue(Protocol):
-    def enqueue(self, submission_id: int) -> None: ...
+    def enqueue(self, submission_id: int) -> None:
+        """Ask for the submission to be scored (after its row is committed)."""
+
+    def recover(self) -> int:
+        """Enqueue the submissions a previous run left unscored; returns how many."""
+
+    def join(self) -> None:
+        """Wait for the jobs this process runs itself (none for separate workers)."""
+
+    def close(self) -> None: ...
 
 
 def unfinished(sessions: sessionmaker[Session]) -> list[int]:
@@ -41,10 +51,15 @@ def unfinished(sessions: sessionmaker[Session]) -> list[int]:
 
 
 class InProcessQueue:
-    """Scores submissions one at a time on a daemon thread of this process."""
+    """Scores submissions one at a time on a daemon thread of this process.
 
-    def __init__(self, sessions: sessionmaker[Session]) -> None:
+    When idle it looks for queued submissions every `poll_seconds` (a job whose enqueue
+    was lost, or submissions queued for rescoring by `capeval admin rescore` from another
+    process), so nothing queued waits forever."""
+
+    def __init__(self, sessions: sessionmaker[Session], poll_seconds: float = 5.0) -> None:
         self._sessions = sessions
+        self._poll_seconds = poll_seconds
         self._jobs: queue.Queue[int | None] = queue.Queue()
         self._thread = threading.Thread(target=self._work, name="capeval-scoring", daemon=True)
         self._thread.start()
@@ -68,15 +83,34 @@ class InProcessQueue:
         self._thread.join()
 
     def _work(self) -> None:
-        while (submission_id := self._jobs.get()) is not None:
+        while True:
+            try:
+                submission_id = self._jobs.get(timeout=self._poll_seconds)
+            except queue.Empty:
+                self._sweep()
+                continue
+            if submission_id is None:
+                self._jobs.task_done()
+                return
             try:
                 status = score_submission(self._sessions, submission_id)
-                log.info("submission %s: %s", submission_id, status)
+                log.info("submission %s: %s", submission_id, status,
+                         extra={"submission_id": submission_id, "status": str(status)})
             except Exception:  # the job stays recoverable; the worker goes on
                 log.exception("scoring submission %s failed", submission_id)
             finally:
                 self._jobs.task_done()
-        self._jobs.task_done()
+
+    def _sweep(self) -> None:
+        try:
+            with self._sessions() as session:
+                ids = session.scalars(select(Submission.id).where(
+                    Submission.status == Status.QUEUED).order_by(Submission.id)).all()
+        except Exception:  # the database is away for a moment: try again next time
+            log.exception("looking for queued submissions failed")
+            return
+        for submission_id in ids:
+            self.enqueue(submission_id)
 
 
 def _conninfo(database_url: str) -> str:
@@ -121,13 +155,59 @@ class ProcrastinateQueue:
         with self.app.open():
             self.task.defer(submission_id=submission_id)
 
-    def run_worker(self, *, wait: bool = True, concurrency: int = 1) -> None:
-        """Run jobs until stopped (SIGINT/SIGTERM), or, with wait=False, until the queue
-        is empty."""
-        with self.app.open():
-            self.app.run_worker(queues=[QUEUE_NAME], wait=wait, concurrency=concurrency)
+    def recover(self) -> int:
+        """Defer a job for every unfinished submission (one whose job may have been lost
+        between the commit and the defer); duplicates are harmless. Returns how many."""
+        ids = unfinished(self._sessionmaker())
+        if ids:
+            with self.app.open():
+                for submission_id in ids:
+                    self.task.defer(submission_id=submission_id)
+        return len(ids)
 
-    def _score(self, submission_id: int) -> str:
+    def join(self) -> None:
+        """Nothing to wait for here: separate worker processes run the jobs."""
+
+    def close(self) -> None:
+        if self._sessions is not None:
+            self._sessions.kw["bind"].dispose()
+
+    def run_worker(self, *, wait: bool = True, concurrency: int = 1,
+                   stalled_after: float = 30.0) -> None:
+        """Run jobs until stopped (SIGINT/SIGTERM), or, with wait=False, until the queue
+        is empty. Jobs of a worker that stopped sending heartbeats for `stalled_after`
+        seconds (killed, its machine lost) are handed to the live workers."""
+        asyncio.run(self._run_worker(wait, concurrency, stalled_after))
+
+    async def _run_worker(self, wait: bool, concurrency: int, stalled_after: float) -> None:
+        async with self.app.open_async():
+            sweeper = asyncio.create_task(self._retry_stalled_forever(stalled_after))
+            try:
+                await self.app.run_worker_async(
+                    queues=[QUEUE_NAME], wait=wait, concurrency=concurrency,
+                    update_heartbeat_interval=max(stalled_after / 3, 0.5),
+                    stalled_worker_timeout=stalled_after)
+            finally:
+                sweeper.cancel()
+
+    async def _retry_stalled_forever(self, stalled_after: float) -> None:
+        while True:
+            await self.retry_stalled(stalled_after)
+            await asyncio.sleep(max(stalled_after / 2, 0.5))
+
+    async def retry_stalled(self, stalled_after: float = 30.0) -> int:
+        """Put back in the queue the jobs of workers silent for `stalled_after` seconds."""
+        stalled = await self.app.job_manager.get_stalled_jobs(
+            queue=QUEUE_NAME, seconds_since_heartbeat=stalled_after)
+        for job in stalled:
+            log.warning("retrying job %s of a stalled worker", job.id)
+            await self.app.job_manager.retry_job(job)
+        return len(stalled)
+
+    def _sessionmaker(self) -> sessionmaker[Session]:
         if self._sessions is None:
             self._sessions = session_factory(make_engine(self.database_url))
-        return str(score_submission(self._sessions, submission_id))
+        return self._sessions
+
+    def _score(self, submission_id: int) -> str:
+        return str(score_submission(self._sessionmaker(), submission_id))

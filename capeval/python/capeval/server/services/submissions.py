@@ -8,10 +8,12 @@ images, unknown image ids, images without a caption).
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from datetime import timedelta
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from capeval import io
@@ -49,14 +51,34 @@ class Upload:
     paper_url: str | None = None
 
 
-def split_images(session: Session, split: Split) -> dict[int, list[str]]:
-    """The split's images (those of its largest reference set), with their references."""
-    largest = session.scalar(select(ReferenceSet).where(ReferenceSet.split_id == split.id)
-                             .order_by(ReferenceSet.num_images.desc()).limit(1))
+def split_images(session: Session, split: Split) -> dict[int, None]:
+    """The split's image ids (those of its largest reference set), in reference order.
+
+    Kept in memory by the references' checksum, so an upload does not unpack the
+    references (tens of MB for test2014) again."""
+    largest = session.execute(
+        select(ReferenceSet.id, ReferenceSet.checksum).where(ReferenceSet.split_id == split.id)
+        .order_by(ReferenceSet.num_images.desc(), ReferenceSet.id).limit(1)).first()
     if largest is None:
         raise SubmissionRefused(409, [f"split {split.name} has no reference set yet: the "
                                       f"organisers have not opened it for submissions"])
-    return {int(i): caps for i, caps in unpack_json(largest.captions).items()}
+    with _images_lock:
+        images = _images.get(largest.checksum)
+        if images is not None:
+            _images.move_to_end(largest.checksum)
+            return images
+    blob = session.scalar(select(ReferenceSet.captions).where(ReferenceSet.id == largest.id))
+    images = dict.fromkeys(int(i) for i in unpack_json(blob))
+    with _images_lock:
+        _images[largest.checksum] = images
+        while len(_images) > _IMAGES_CACHED:
+            _images.popitem(last=False)
+    return images
+
+
+_IMAGES_CACHED = 16
+_images: OrderedDict[str, dict[int, None]] = OrderedDict()
+_images_lock = threading.Lock()
 
 
 def receive(session: Session, team: Team, split: Split, upload: Upload,
@@ -76,9 +98,11 @@ def receive(session: Session, team: Team, split: Split, upload: Upload,
         source = upload.filename
         raise SubmissionRefused(422, [f"{source}: {p}" for p in error.problems]) from None
 
-    # Lock the team's row so that concurrent uploads count each other (PostgreSQL; SQLite
-    # serialises writers).
-    session.scalar(select(Team).where(Team.id == team.id).with_for_update())
+    # Write to the team's row before counting, so that concurrent uploads count each
+    # other: on PostgreSQL the update locks the row until commit; on SQLite it opens the
+    # write transaction (the driver begins one at the first write, and SQLite has one
+    # writer at a time), so the counts below see every earlier upload.
+    session.execute(update(Team).where(Team.id == team.id).values(name=Team.name))
     _check_limits(session, team, split)
     sub = Submission(team=team, split=split, filename=upload.filename,
                      results=pack_json([{"image_id": i, "caption": c}

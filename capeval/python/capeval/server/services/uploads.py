@@ -15,7 +15,15 @@ import re
 import zipfile
 import zlib
 
-from capeval.server.services.submissions import MAX_UPLOAD_BYTES, SubmissionRefused
+from sqlalchemy.orm import Session
+
+from capeval.server.models import Challenge, Submission, Team
+from capeval.server.services.submissions import (
+    MAX_UPLOAD_BYTES,
+    SubmissionRefused,
+    Upload,
+    receive,
+)
 
 #: captions_<split>_<method>_results.json, as on the COCO evaluation server.
 RESULTS_NAME = re.compile(r"^captions_(?P<split>[A-Za-z0-9]+)_(?P<method>[\w.-]+)_results\.json$")
@@ -93,3 +101,66 @@ def _read_bounded(archive: zipfile.ZipFile, info: zipfile.ZipInfo, budget: int) 
                 return None
             chunks.append(chunk)
     return b"".join(chunks)
+
+
+def submit(session: Session, team: Team, challenge: Challenge, filename: str, data: bytes,
+           *, split: str | None = None, method_name: str = "", description: str = "",
+           paper_url: str | None = None,
+           max_bytes: int = MAX_UPLOAD_BYTES) -> list[Submission]:
+    """Receive an upload (one results JSON, or a zip of one per split) as queued
+    submissions, all of them or none: every file is checked and every problem reported
+    before anything is stored. The caller commits, then enqueues their scoring jobs."""
+    if len(data) > max_bytes:
+        raise SubmissionRefused(413, [
+            f"{filename}: {len(data):,} bytes is more than the limit of {max_bytes:,}. "
+            f"Fix: upload the results files only, one caption per image"])
+    check_description(method_name, description, paper_url)
+    files = split_files(filename, data, max_bytes=max_bytes)
+    splits = {s.name: s for s in challenge.splits}
+    problems: list[str] = []
+    if "" in files:  # a plain JSON whose name does not say its split
+        if not split:
+            raise SubmissionRefused(422, [
+                f"{filename}: which split is this for? Fix: choose the split, or name the "
+                f"file captions_<split>_<method>_results.json (splits: {', '.join(splits)})"])
+        files = {split: files.pop("")}
+    elif split and list(files) != [split]:
+        problems.append(f"{filename}: holds results for {', '.join(files)}, but the split "
+                        f"chosen is {split}. Fix: choose the split the file is named for")
+    for name in files:
+        if name not in splits:
+            problems.append(f"{files[name][0]}: challenge {challenge.slug} has no split "
+                            f"{name!r}. Fix: use one of {', '.join(splits)}")
+    if problems:
+        raise SubmissionRefused(422, problems)
+
+    received: list[Submission] = []
+    refusals: list[SubmissionRefused] = []
+    for name, (member, content) in files.items():
+        upload = Upload(member, content, method_name=method_name, description=description,
+                        paper_url=paper_url)
+        try:
+            received.append(receive(session, team, splits[name], upload, max_bytes=max_bytes))
+        except SubmissionRefused as refusal:  # the caller rolls back: nothing is stored
+            refusals.append(refusal)
+    if refusals:
+        status = max(r.status for r in refusals)
+        raise SubmissionRefused(status, [p for r in refusals for p in r.problems])
+    return received
+
+
+def check_description(method_name: str, description: str, paper_url: str | None) -> None:
+    """Refuse (422) a method description the leaderboard could not show safely."""
+    problems = []
+    if len(method_name) > 200:
+        problems.append("method name: at most 200 characters")
+    if len(description) > 5000:
+        problems.append("description: at most 5,000 characters")
+    if paper_url:
+        if len(paper_url) > 500:
+            problems.append("paper link: at most 500 characters")
+        if not re.match(r"^https?://[^\s]+$", paper_url):
+            problems.append(f"paper link {paper_url[:80]!r}: not a web address. Fix: give "
+                            f"an http:// or https:// link (e.g. https://arxiv.org/abs/...)")
+    if problems:
+        raise SubmissionRefused(422, problems)

@@ -1,0 +1,1 @@
+"""The JSON API (under /api) and its dependencies."""

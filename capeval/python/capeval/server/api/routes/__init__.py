@@ -1,0 +1,1 @@
+"""One module per resource: health, challenges (and leaderboards), submissions, admin."""

@@ -1,0 +1,129 @@
+"""Submissions: upload, status, scores, per-image results, publication."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, File, Form, HTTPException, Query, Request, UploadFile
+from fastapi.responses import JSONResponse, Response
+
+from capeval.evaluation import DISPLAY_NAMES
+from capeval.server import crud
+from capeval.server.api.deps import SessionDep, SignedInDep, TeamDep
+from capeval.server.api.schemas import DescriptionIn, SubmissionOut, SubmissionsOut
+from capeval.server.services.leaderboards import (
+    NotPublishable,
+    publish,
+    published_submission_ids,
+    unpublish,
+)
+from capeval.server.services.uploads import check_description
+
+router = APIRouter(tags=["submissions"])
+
+REFUSALS = {
+    413: {"description": "the upload is larger than the server's limit"},
+    422: {"description": "the file is not valid; `problems` lists every problem at once"},
+    429: {"description": "the team has used its submissions for today or in total"},
+}
+
+
+def _out(session, sub) -> SubmissionOut:
+    return SubmissionOut.of(sub, sub.id in published_submission_ids(session, sub.team_id))
+
+
+@router.post("/challenges/{slug}/submissions", status_code=201, response_model=SubmissionsOut,
+             responses=REFUSALS)
+async def upload(request: Request, slug: str, session: SessionDep, principal: TeamDep,
+                 file: Annotated[UploadFile, File(description=(
+                     "a COCO results JSON, or a zip of captions_<split>_<method>_results.json "
+                     "files, one per split"))],
+                 split: Annotated[str | None, Form(description=(
+                     "the split of a JSON whose name does not say it"))] = None,
+                 method_name: Annotated[str, Form(max_length=200)] = "",
+                 description: Annotated[str, Form(max_length=5000)] = "",
+                 paper_url: Annotated[str | None, Form(max_length=500)] = None) -> SubmissionsOut:
+    """Upload results; they are validated at once and queued for scoring."""
+    challenge = crud.challenge_or_404(session, slug)
+    data = await file.read(request.app.state.settings.max_upload_bytes + 1)
+    ids = crud.submit_and_enqueue(request, session, principal, challenge, file.filename, data,
+                                  split=split or None, method_name=method_name,
+                                  description=description, paper_url=paper_url or None)
+    return SubmissionsOut(submissions=[_out(session, crud.submission_or_404(session, principal, i))
+                                       for i in ids])
+
+
+@router.get("/submissions", response_model=SubmissionsOut)
+def list_submissions(session: SessionDep, principal: SignedInDep,
+                     challenge: str | None = None) -> SubmissionsOut:
+    """The team's submissions, newest first (an admin sees every team's)."""
+    subs = crud.team_submissions(session, principal, challenge)
+    return SubmissionsOut(submissions=[_out(session, s) for s in subs])
+
+
+@router.get("/submissions/{submission_id}", response_model=SubmissionOut)
+def get_submission(submission_id: int, session: SessionDep,
+                   principal: SignedInDep) -> SubmissionOut:
+    return _out(session, crud.submission_or_404(session, principal, submission_id))
+
+
+@router.patch("/submissions/{submission_id}", response_model=SubmissionOut)
+def describe_submission(submission_id: int, body: DescriptionIn, session: SessionDep,
+                        principal: TeamDep) -> SubmissionOut:
+    """Change the method name, description or paper link shown on the leaderboard."""
+    sub = crud.submission_or_404(session, principal, submission_id)
+    changes = body.model_dump(exclude_unset=True)
+    check_description(changes.get("method_name") or "", changes.get("description") or "",
+                      changes.get("paper_url"))
+    for key, value in changes.items():
+        setattr(sub, key, "" if value is None and key != "paper_url" else value)
+    session.commit()
+    return _out(session, sub)
+
+
+@router.get("/submissions/{submission_id}/per-image",
+            responses={200: {"content": {"application/json": {}, "text/csv": {}}}})
+def per_image(submission_id: int, session: SessionDep, principal: SignedInDep,
+              reference_set: str | None = None,
+              format: Literal["json", "csv"] = Query("json")) -> Response:
+    """Per-image scores of a scored submission to a public split (private splits: 404)."""
+    sub = crud.submission_or_404(session, principal, submission_id)
+    name, records = crud.per_image_scores(sub, reference_set)
+    stem = f"submission{sub.id}_{sub.split.name}_{name}_per_image"
+    if format == "json":
+        return JSONResponse(records, headers={
+            "Content-Disposition": f'attachment; filename="{stem}.json"'})
+    keys = [k for k in DISPLAY_NAMES if records and k in records[0]]
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(["image_id", *(DISPLAY_NAMES[k] for k in keys)])
+    for record in records:
+        writer.writerow([record["image_id"], *(repr(record[k]) for k in keys)])
+    return Response(out.getvalue(), media_type="text/csv", headers={
+        "Content-Disposition": f'attachment; filename="{stem}.csv"'})
+
+
+@router.post("/submissions/{submission_id}/publication", response_model=SubmissionOut,
+             responses={409: {"description": "the submission is not scored"}})
+def publish_submission(submission_id: int, session: SessionDep,
+                       principal: TeamDep) -> SubmissionOut:
+    """Show this submission on its split's leaderboard (in place of the team's previous)."""
+    sub = crud.submission_or_404(session, principal, submission_id)
+    try:
+        publish(session, sub)
+    except NotPublishable as error:
+        raise HTTPException(409, str(error)) from None
+    session.commit()
+    return _out(session, sub)
+
+
+@router.delete("/submissions/{submission_id}/publication", response_model=SubmissionOut)
+def unpublish_submission(submission_id: int, session: SessionDep,
+                         principal: TeamDep) -> SubmissionOut:
+    """Take this submission off the leaderboard."""
+    sub = crud.submission_or_404(session, principal, submission_id)
+    unpublish(session, sub)
+    session.commit()
+    return _out(session, sub)

@@ -1,0 +1,148 @@
+"""The JSON shapes of the API (pydantic), built from the database rows.
+
+Reference captions have no schema here at all: no response can carry them. Per-image
+scores appear only through `/api/submissions/{id}/per-image`, for public splits.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, Field
+
+from capeval.server.models import Challenge, ReferenceSet, Score, Split, Submission
+from capeval.server.services.leaderboards import Entry
+
+
+class ReferenceSetOut(BaseModel):
+    name: str = Field(examples=["c5"])
+    num_images: int
+    refs_per_image: int
+
+    @classmethod
+    def of(cls, rs: ReferenceSet) -> ReferenceSetOut:
+        return cls(name=rs.name, num_images=rs.num_images, refs_per_image=rs.refs_per_image)
+
+
+class SplitOut(BaseModel):
+    name: str = Field(examples=["val2014"])
+    public: bool = Field(description="public splits return per-image scores to the team")
+    daily_limit: int | None
+    total_limit: int | None
+    reference_sets: list[ReferenceSetOut]
+
+    @classmethod
+    def of(cls, split: Split) -> SplitOut:
+        return cls(name=split.name, public=split.public, daily_limit=split.daily_limit,
+                   total_limit=split.total_limit,
+                   reference_sets=[ReferenceSetOut.of(rs) for rs in split.reference_sets])
+
+
+class ChallengeOut(BaseModel):
+    slug: str
+    title: str
+    description: str
+    splits: list[SplitOut]
+
+    @classmethod
+    def of(cls, challenge: Challenge) -> ChallengeOut:
+        return cls(slug=challenge.slug, title=challenge.title,
+                   description=challenge.description,
+                   splits=[SplitOut.of(s) for s in challenge.splits])
+
+
+class ScoreOut(BaseModel):
+    reference_set: str
+    corpus: dict[str, float]
+    signature: str
+    per_image_url: str | None = Field(
+        description="per-image scores (public splits only), JSON; add ?format=csv for CSV")
+
+
+class SubmissionOut(BaseModel):
+    id: int
+    team: str
+    challenge: str
+    split: str
+    status: str = Field(examples=["scored"])
+    reason: str | None = Field(description="why it failed, and what to do (failed only)")
+    filename: str
+    num_captions: int
+    method_name: str
+    description: str
+    paper_url: str | None
+    attempts: int
+    published: bool
+    created_at: datetime
+    updated_at: datetime
+    scores: list[ScoreOut]
+
+    @classmethod
+    def of(cls, sub: Submission, published: bool) -> SubmissionOut:
+        scores = []
+        for score in sorted(sub.scores, key=lambda s: s.reference_set_id):
+            scores.append(_score_out(sub, score))
+        return cls(id=sub.id, team=sub.team.name, challenge=sub.split.challenge.slug,
+                   split=sub.split.name, status=str(sub.status), reason=sub.reason,
+                   filename=sub.filename, num_captions=sub.num_captions,
+                   method_name=sub.method_name, description=sub.description,
+                   paper_url=sub.paper_url, attempts=sub.attempts, published=published,
+                   created_at=sub.created_at, updated_at=sub.updated_at, scores=scores)
+
+
+def _score_out(sub: Submission, score: Score) -> ScoreOut:
+    name = score.reference_set.name
+    url = (f"/api/submissions/{sub.id}/per-image?reference_set={name}"
+           if sub.split.public else None)
+    return ScoreOut(reference_set=name, corpus=score.corpus, signature=score.signature,
+                    per_image_url=url)
+
+
+class SubmissionsOut(BaseModel):
+    submissions: list[SubmissionOut]
+
+
+class EntryOut(BaseModel):
+    rank: int
+    team: str
+    submission_id: int
+    method_name: str
+    description: str
+    paper_url: str | None
+    published_at: datetime
+    scores: dict[str, float]
+
+    @classmethod
+    def of(cls, entry: Entry) -> EntryOut:
+        return cls(**vars(entry))
+
+
+class LeaderboardOut(BaseModel):
+    challenge: str
+    split: str
+    reference_set: str
+    sort: str
+    entries: list[EntryOut]
+
+
+class DescriptionIn(BaseModel):
+    method_name: str | None = Field(None, max_length=200)
+    description: str | None = Field(None, max_length=5000)
+    paper_url: str | None = Field(None, max_length=500)
+
+
+class PrincipalOut(BaseModel):
+    role: str | None = Field(description="team, admin, or null (anonymous)")
+    team: str | None
+    token_prefix: str | None
+
+
+class HealthOut(BaseModel):
+    status: str = Field(examples=["ok"])
+    database: str
+    queue: str
+    version: str
+
+
+class RescoreOut(BaseModel):
+    queued: list[int]

@@ -1,0 +1,83 @@
+"""Server settings: defaults, then a TOML settings file, then environment variables.
+
+Every setting has an environment variable ``CAPEVAL_<NAME>`` (``CAPEVAL_DATABASE_URL``,
+``CAPEVAL_QUEUE``, ...). A settings file (TOML, the same names in lower case at the top
+level) is read from the path in ``CAPEVAL_SETTINGS_FILE`` or given to `load_settings`;
+environment variables win over it, and keyword arguments over both.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+from capeval.server.services.submissions import MAX_UPLOAD_BYTES
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="CAPEVAL_", extra="forbid")
+
+    database_url: str = Field(
+        "sqlite:///capeval-server.db",
+        description="SQLAlchemy URL: a SQLite file (the default) or "
+                    "postgresql+psycopg://user:password@host/db")
+    queue: Literal["auto", "in-process", "procrastinate"] = Field(
+        "auto", description="where scoring jobs wait: auto = in-process for SQLite, "
+                            "procrastinate (separate `capeval worker` processes) for PostgreSQL")
+    max_upload_bytes: int = Field(MAX_UPLOAD_BYTES, gt=0,
+                                  description="largest upload accepted, zips unpacked included")
+    log_format: Literal["json", "text"] = Field("json", description="one JSON object per "
+                                                "log line, or plain text")
+    log_level: str = "INFO"
+    migrate: bool = Field(True, description="upgrade the database schema at start-up")
+    secure_cookies: bool = Field(False, description="mark the sign-in cookie Secure "
+                                 "(set when the server is behind HTTPS)")
+
+    @classmethod
+    def settings_customise_sources(cls, settings_cls: type[BaseSettings],
+                                   init_settings: PydanticBaseSettingsSource,
+                                   env_settings: PydanticBaseSettingsSource,
+                                   dotenv_settings: PydanticBaseSettingsSource,
+                                   file_secret_settings: PydanticBaseSettingsSource):
+        path = os.environ.get("CAPEVAL_SETTINGS_FILE")
+        sources = [init_settings, env_settings]
+        if path:
+            if not Path(path).is_file():
+                raise FileNotFoundError(f"CAPEVAL_SETTINGS_FILE={path}: no such file. Fix: "
+                                        f"point it at a TOML settings file, or unset it")
+            sources.append(TomlConfigSettingsSource(settings_cls, toml_file=path))
+        return tuple(sources)
+
+    @property
+    def backend(self) -> Literal["sqlite", "postgresql"]:
+        return "sqlite" if self.database_url.startswith("sqlite") else "postgresql"
+
+    @property
+    def queue_kind(self) -> Literal["in-process", "procrastinate"]:
+        if self.queue != "auto":
+            return self.queue
+        return "in-process" if self.backend == "sqlite" else "procrastinate"
+
+
+def load_settings(settings_file: str | Path | None = None, **overrides) -> Settings:
+    """Settings from the environment (and `settings_file`, or $CAPEVAL_SETTINGS_FILE)."""
+    if settings_file is not None:
+        previous = os.environ.get("CAPEVAL_SETTINGS_FILE")
+        os.environ["CAPEVAL_SETTINGS_FILE"] = str(settings_file)
+        try:
+            return Settings(**overrides)
+        finally:
+            if previous is None:
+                del os.environ["CAPEVAL_SETTINGS_FILE"]
+            else:
+                os.environ["CAPEVAL_SETTINGS_FILE"] = previous
+    return Settings(**overrides)

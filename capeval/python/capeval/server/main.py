@@ -1,0 +1,160 @@
+"""The web application: `create_app(settings)` builds it, `capeval serve` runs it.
+
+    app = create_app(load_settings(database_url="sqlite:///capeval-server.db"))
+
+At start-up it migrates the database (unless told not to), starts the scoring queue
+(in-process for SQLite, procrastinate for PostgreSQL) and re-enqueues what a previous
+run left unscored. The JSON API lives under /api (OpenAPI at /api/openapi.json, docs at
+/api/docs); the web pages everywhere else.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import uuid
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import APIRouter, FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from capeval.evaluation import __version__
+from capeval.server.api.routes import admin, challenges, health, submissions
+from capeval.server.core.config import Settings, load_settings
+from capeval.server.core.db import make_engine, migrate, session_factory
+from capeval.server.core.logs import configure_logging
+from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
+from capeval.server.services.submissions import SubmissionRefused
+from capeval.server.web import pages
+
+log = logging.getLogger("capeval.server")
+HERE = Path(__file__).resolve().parent
+
+
+def make_queue(settings: Settings, sessions) -> ScoringQueue:
+    if settings.queue_kind == "in-process":
+        return InProcessQueue(sessions)
+    jobs = ProcrastinateQueue(settings.database_url)
+    jobs.ensure_schema()
+    return jobs
+
+
+def create_app(settings: Settings | None = None, *, configure_logs: bool = True) -> FastAPI:
+    settings = settings or load_settings()
+    if configure_logs:
+        configure_logging(settings.log_format, settings.log_level)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        if settings.migrate:
+            migrate(settings.database_url)
+        engine = make_engine(settings.database_url)
+        app.state.engine = engine
+        app.state.sessions = session_factory(engine)
+        app.state.queue = make_queue(settings, app.state.sessions)
+        recovered = app.state.queue.recover()
+        log.info("capeval server ready", extra={
+            "database": engine.url.render_as_string(hide_password=True),
+            "queue": settings.queue_kind, "recovered_jobs": recovered})
+        try:
+            yield
+        finally:
+            app.state.queue.close()
+            engine.dispose()
+
+    app = FastAPI(title="capeval evaluation server", version=__version__,
+                  description="Submit COCO caption results, get them scored with BLEU, "
+                              "METEOR, ROUGE-L and CIDEr-D against private references, "
+                              "publish them on leaderboards.",
+                  openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None,
+                  lifespan=lifespan)
+    app.state.settings = settings
+
+    api = APIRouter(prefix="/api")
+    for module in (health, challenges, submissions, admin):
+        api.include_router(module.router)
+    app.include_router(api)
+    app.include_router(pages.router)
+    app.mount("/static", StaticFiles(directory=HERE / "web" / "static"), name="static")
+
+    @app.exception_handler(SubmissionRefused)
+    async def refused(request: Request, error: SubmissionRefused):
+        return JSONResponse({"detail": error.problems[0] if len(error.problems) == 1 else
+                             f"{len(error.problems)} problems", "problems": error.problems},
+                            status_code=error.status)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, error: StarletteHTTPException):
+        if request.url.path.startswith("/api") or request.url.path.startswith("/static"):
+            return await http_exception_handler(request, error)
+        return pages.page_error(request, error.status_code, str(error.detail))
+
+    app.middleware("http")(_log_requests)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + 1024 * 1024)
+    return app
+
+
+async def _log_requests(request: Request, call_next):
+    request_id = request.headers.get("x-request-id") or uuid.uuid4().hex[:16]
+    start = time.perf_counter()
+    status = 500
+    try:
+        response = await call_next(request)
+        status = response.status_code
+        response.headers["x-request-id"] = request_id
+        return response
+    finally:
+        principal = getattr(request.state, "principal", None)
+        log.info("%s %s %s", request.method, request.url.path, status, extra={
+            "request_id": request_id, "method": request.method, "path": request.url.path,
+            "status": status, "ms": round((time.perf_counter() - start) * 1000, 1),
+            "team": getattr(principal, "team_name", None)})
+
+
+class BodyLimit:
+    """Refuse request bodies over `max_bytes` (413) before they are read into memory or
+    spooled to disk: by their Content-Length, or while streaming when there is none."""
+
+    def __init__(self, app, max_bytes: int) -> None:
+        self.app, self.max_bytes = app, max_bytes
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        length = dict(scope["headers"]).get(b"content-length")
+        if length is not None and length.isdigit() and int(length) > self.max_bytes:
+            return await self._refuse(send)
+        seen = 0
+        started = False
+
+        async def limited_receive():
+            nonlocal seen
+            message = await receive()
+            seen += len(message.get("body", b""))
+            if seen > self.max_bytes:
+                raise _TooLarge
+            return message
+
+        async def tracking_send(message):
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, limited_receive, tracking_send)
+        except _TooLarge:
+            if not started:
+                await self._refuse(send)
+
+    async def _refuse(self, send) -> None:
+        response = JSONResponse({"detail": f"the request is larger than the limit of "
+                                           f"{self.max_bytes:,} bytes"}, status_code=413)
+        await response({"type": "http"}, None, send)
+
+
+class _TooLarge(Exception):
+    pass

@@ -1,0 +1,106 @@
+"""Publications and leaderboards.
+
+A team shows at most one scored submission per split on the public leaderboard (its
+publication); a leaderboard is the published submissions' corpus scores against one
+reference set of the split (c5, c40, ...), ranked by one metric.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from capeval.evaluation import DISPLAY_NAMES
+from capeval.server.models import (
+    Publication,
+    ReferenceSet,
+    Score,
+    Split,
+    Status,
+    Submission,
+    Team,
+    utcnow,
+)
+
+#: Leaderboard columns, in the order of the COCO leaderboard; CIDEr-D ranks by default.
+METRIC_KEYS = tuple(DISPLAY_NAMES)
+DEFAULT_SORT = "CIDEr"
+
+
+class NotPublishable(ValueError):
+    """A submission that cannot be published (not scored yet, or failed)."""
+
+
+@dataclass(frozen=True)
+class Entry:
+    rank: int
+    team: str
+    submission_id: int
+    method_name: str
+    description: str
+    paper_url: str | None
+    published_at: datetime
+    scores: dict[str, float]
+
+
+def publish(session: Session, submission: Submission) -> Publication:
+    """Show `submission` on its split's leaderboard in place of the team's previous one."""
+    if submission.status is not Status.SCORED:
+        raise NotPublishable(f"submission {submission.id} is {submission.status}; only a "
+                             f"scored submission can be published")
+    publication = session.scalar(select(Publication).where(
+        Publication.team_id == submission.team_id, Publication.split_id == submission.split_id))
+    if publication is None:
+        publication = Publication(team_id=submission.team_id, split_id=submission.split_id,
+                                  submission_id=submission.id)
+        session.add(publication)
+    else:
+        publication.submission_id = submission.id
+        publication.published_at = utcnow()
+    return publication
+
+
+def unpublish(session: Session, submission: Submission) -> bool:
+    """Take `submission` off the leaderboard; False if it was not on it."""
+    publication = session.scalar(select(Publication).where(
+        Publication.submission_id == submission.id))
+    if publication is None:
+        return False
+    session.delete(publication)
+    return True
+
+
+def published_submission_ids(session: Session, team_id: int) -> set[int]:
+    return set(session.scalars(select(Publication.submission_id)
+                               .where(Publication.team_id == team_id)))
+
+
+def leaderboard(session: Session, split: Split, reference_set: ReferenceSet,
+                sort: str = DEFAULT_SORT, descending: bool = True) -> list[Entry]:
+    """The split's published submissions scored against `reference_set`, best first by
+    `sort` (a key of METRIC_KEYS); ties share a rank."""
+    if sort not in METRIC_KEYS:
+        raise ValueError(f"unknown metric {sort!r}; choose one of {', '.join(METRIC_KEYS)}")
+    rows = session.execute(
+        select(Publication, Submission, Team, Score)
+        .join(Submission, Publication.submission_id == Submission.id)
+        .join(Team, Publication.team_id == Team.id)
+        .join(Score, (Score.submission_id == Submission.id)
+              & (Score.reference_set_id == reference_set.id))
+        .where(Publication.split_id == split.id)).all()
+    missing = float("-inf") if descending else float("inf")
+    rows.sort(key=lambda r: (r.Score.corpus.get(sort, missing), -r.Publication.id),
+              reverse=descending)
+    entries: list[Entry] = []
+    for row in rows:
+        value = row.Score.corpus.get(sort)
+        tied = entries and entries[-1].scores.get(sort) == value
+        entries.append(Entry(
+            rank=entries[-1].rank if tied else len(entries) + 1, team=row.Team.name,
+            submission_id=row.Submission.id, method_name=row.Submission.method_name,
+            description=row.Submission.description, paper_url=row.Submission.paper_url,
+            published_at=row.Publication.published_at, scores=dict(row.Score.corpus)))
+    return entries
