@@ -89,3 +89,41 @@ def zip_of(files: dict[str, bytes]) -> bytes:
         for name, data in files.items():
             archive.writestr(name, data)
     return buffer.getvalue()
+
+
+class running_server:
+    """The real app under uvicorn on 127.0.0.1 (a free port) in a background thread:
+    ``with running_server(url) as base_url: ...``; `.app` is the FastAPI app."""
+
+    def __init__(self, database_url: str, **settings) -> None:
+        from capeval.server.core.config import load_settings
+        from capeval.server.main import create_app
+
+        settings.setdefault("queue", "in-process")
+        self.app = create_app(load_settings(database_url=database_url, log_format="text",
+                                            **settings), configure_logs=False)
+
+    def __enter__(self) -> str:
+        import socket
+        import threading
+        import time
+
+        import uvicorn
+
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        self._server = uvicorn.Server(uvicorn.Config(self.app, host="127.0.0.1", port=port,
+                                                     log_config=None, access_log=False))
+        self._thread = threading.Thread(target=self._server.run, daemon=True)
+        self._thread.start()
+        deadline = time.monotonic() + 20
+        while not self._server.started:
+            if time.monotonic() > deadline or not self._thread.is_alive():
+                raise RuntimeError("the server did not start")
+            time.sleep(0.02)
+        return f"http://127.0.0.1:{port}"
+
+    def __exit__(self, *exc) -> None:
+        self._server.should_exit = True
+        self._thread.join(timeout=20)

@@ -59,6 +59,9 @@ def add_verbs(verbs: argparse._SubParsersAction) -> None:
                         help="jobs this process runs at once (default: 1)")
     worker.add_argument("--until-empty", action="store_true",
                         help="exit once no job is waiting")
+    worker.add_argument("--stalled-after", type=float, default=30.0, metavar="SECONDS",
+                        help="hand a job to another worker when its worker has sent no "
+                        "heartbeat for this long (killed, machine lost; default: 30)")
     worker.set_defaults(run=_worker)
 
     submit = verbs.add_parser(
@@ -212,7 +215,8 @@ def _worker(args: argparse.Namespace) -> int:
     logging.getLogger("capeval").info("scoring worker started")
     jobs = ProcrastinateQueue(settings.database_url)
     jobs.ensure_schema()
-    jobs.run_worker(wait=not args.until_empty, concurrency=args.concurrency)
+    jobs.run_worker(wait=not args.until_empty, concurrency=args.concurrency,
+                    stalled_after=args.stalled_after)
     return EXIT_OK
 
 
@@ -298,7 +302,8 @@ def _admin_action(args, session, admin) -> tuple[str, list[int]]:
         for c in session.scalars(select(Challenge).order_by(Challenge.id)):
             lines.append(f"{c.slug}: {c.title}")
             for s in c.splits:
-                sets = ", ".join(f"{rs.name} ({rs.num_images} images, {rs.refs_per_image} refs)"
+                sets = ", ".join(f"{rs.name} ({rs.num_images:,} images, up to "
+                                 f"{rs.refs_per_image} refs)"
                                  for rs in s.reference_sets) or "no reference set"
                 lines.append(f"  {s.name} ({'public' if s.public else 'private'}; limits "
                              f"{s.daily_limit or 'none'}/day, {s.total_limit or 'none'} in "

@@ -1,0 +1,107 @@
+"""The server's command-line verbs: admin (on a SQLite file), submit (against a running
+server), serve's demo."""
+
+from __future__ import annotations
+
+import pytest
+from server_data import RESULTS, results_json, running_server
+
+from capeval.cli import main
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
+
+
+def admin(url, *args):
+    return main(["admin", "--database-url", url, *args])
+
+
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+def test_admin_sets_up_a_challenge_and_says_what_is_wrong(database_url, capsys):
+    refs = EXAMPLES / "captions_val2014_fakecap1000_refs.json"
+    assert admin(database_url, "challenge", "create", "coco", "--title", "COCO") == 0
+    assert admin(database_url, "split", "add", "coco", "val2014", "--public",
+                 "--daily-limit", "none") == 0
+    assert admin(database_url, "references", "load", "coco", "val2014", "c5", str(refs)) == 0
+    assert "1,000 images" in capsys.readouterr().out
+    assert admin(database_url, "team", "create", "Show and Tell",
+                 "--member", "Ada <ada@example.org>") == 0
+    capsys.readouterr()
+    assert admin(database_url, "token", "issue", "--team", "Show and Tell") == 0
+    token = capsys.readouterr().out.strip()
+    assert token.startswith("cpe_") and len(token) > 40
+    assert admin(database_url, "challenge", "list") == 0
+    listing = capsys.readouterr().out
+    assert ("val2014 (public; limits none/day, 5 in total): c5 (1,000 images, up to 6 refs)"
+            in listing)
+
+    for args, message in [
+        (("challenge", "create", "coco", "--title", "again"), "exists already"),
+        (("split", "add", "nope", "val2014"), "no challenge 'nope' (challenges: coco)"),
+        (("references", "load", "coco", "val2014", "c5", str(refs)), "has a reference set c5"),
+        (("team", "create", "x", "--member", "no email"), "Name <email@example.org>"),
+        (("token", "revoke", "cpe_zzzzzz"), "no live token"),
+    ]:
+        assert admin(database_url, *args) == 2
+        assert message in capsys.readouterr().err
+    assert admin(database_url, "token", "revoke", token[:10]) == 0
+
+
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+def test_submit_uploads_waits_and_publishes(database_url, sessions, tmp_path, capsys):
+    from server_data import make_challenge
+
+    tokens = make_challenge(sessions)
+    good = tmp_path / "captions_val2014_mine_results.json"
+    good.write_bytes(results_json(RESULTS))
+    bad = tmp_path / "captions_val2014_bad_results.json"
+    bad.write_bytes(b"[{\"image_id\": 1}]")
+    with running_server(database_url) as url:
+        common = ["submit", "--server", url, "--challenge", "coco"]
+        assert main([*common, "--token", tokens["alpha"], str(good), "--publish",
+                     "--method-name", "mine"]) == 0
+        out = capsys.readouterr().out
+        assert "scored" in out and "CIDEr-D" in out and "published" in out
+        assert main([*common, "--token", tokens["alpha"], str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert "422" in err and "caption" in err
+        assert main([*common, "--token", "cpe_wrong", str(good)]) == 2
+        assert "401" in capsys.readouterr().err
+    assert main(["submit", "--challenge", "coco", "--token", "", str(good)]) == 2
+    assert "no token" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+def test_the_demo_challenge_scores_its_sample_submissions_like_the_official_demo(
+        database_url, sessions, tmp_path):
+    from fastapi.testclient import TestClient
+    from server_data import bearer
+
+    from capeval.server.core.config import load_settings
+    from capeval.server.demo import create_demo
+    from capeval.server.main import create_app
+
+    demo = create_demo(sessions, tmp_path / "samples")
+    assert create_demo(sessions, tmp_path / "samples") is None  # only on an empty database
+    app = create_app(load_settings(database_url=database_url), configure_logs=False)
+    with TestClient(app) as client:
+        ids = []
+        for sample in demo.samples:
+            response = client.post("/api/challenges/coco-demo/submissions",
+                                   headers=bearer(demo.team_token),
+                                   files={"file": (sample.name, sample.read_bytes())})
+            assert response.status_code == 201, response.text
+            ids.append(response.json()["submissions"][0]["id"])
+        app.state.queue.join()
+        val, heldout = (client.get(f"/api/submissions/{i}", headers=bearer(demo.team_token))
+                        .json() for i in ids)
+    # fakecap on its 1,000 images: the official demo's scores (shared/data README).
+    assert val["scores"][0]["corpus"]["Bleu_4"] == pytest.approx(0.1908290437674253, abs=1e-12)
+    assert val["scores"][0]["corpus"]["CIDEr"] == pytest.approx(0.5997905185184199, abs=1e-12)
+    assert heldout["split"] == "heldout" and heldout["scores"][0]["per_image_url"] is None
+
+
+def test_serve_help_names_the_settings(capsys):
+    with pytest.raises(SystemExit):
+        main(["serve", "--help"])
+    text = capsys.readouterr().out
+    assert "CAPEVAL_DATABASE_URL" in text and "--no-demo" in text
