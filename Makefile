@@ -3,7 +3,7 @@ PYTHON ?= python3
 UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 CARGO_MANIFEST := capeval/Cargo.toml
 
-.PHONY: help bootstrap sync test test-rust test-python lint capeval-demo visuomotor-demo bench clean
+.PHONY: help bootstrap sync test test-rust test-python lint capeval-serve capeval-demo visuomotor-demo bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -25,6 +25,9 @@ test-python:
 
 lint: sync  ## ruff over both products
 	$(UV) run --no-sync ruff check capeval visuomotor
+
+capeval-serve: sync  ## run the evaluation server with its demo challenge (SQLite file)
+	$(UV) run --no-sync capeval serve
 
 capeval-demo: sync  ## score the official fakecap sample (1,000 val2014 images)
 	$(UV) run --no-sync capeval score \

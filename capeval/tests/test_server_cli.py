@@ -105,3 +105,42 @@ def test_serve_help_names_the_settings(capsys):
         main(["serve", "--help"])
     text = capsys.readouterr().out
     assert "CAPEVAL_DATABASE_URL" in text and "--no-demo" in text
+
+
+def test_serve_starts_with_the_demo_and_its_printed_token_works(tmp_path):
+    import re
+    import subprocess
+    import sys
+
+    import httpx
+    from test_server_faults import _free_port
+
+    port = _free_port()
+    process = subprocess.Popen([sys.executable, "-m", "capeval.cli", "serve", "--port",
+                                str(port)], cwd=tmp_path, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True,
+                               env={**__import__("os").environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        lines = []
+        for line in process.stdout:
+            lines.append(line)
+            if "capeval server on" in line:
+                break
+        text = "".join(lines)
+        token = re.search(r"team 'demo' token \(shown once\): (\S+)", text)[1]
+        assert f"http://127.0.0.1:{port}" in text
+        assert (tmp_path / "capeval-server.db").is_file()
+        assert (tmp_path / "capeval-demo-results" /
+                "captions_val2014_fakecap_results.json").is_file()
+        me = None
+        for _ in range(100):
+            try:
+                me = httpx.get(f"http://127.0.0.1:{port}/api/me",
+                               headers={"Authorization": f"Bearer {token}"}).json()
+                break
+            except httpx.HTTPError:
+                __import__("time").sleep(0.1)
+        assert me == {"role": "team", "team": "demo", "token_prefix": token[:10]}
+    finally:
+        process.terminate()
+        process.communicate(timeout=30)

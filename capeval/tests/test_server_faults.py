@@ -76,6 +76,7 @@ def test_a_worker_killed_mid_job_hands_the_job_to_another(database_url, sessions
     jobs.enqueue(big)
     for submission_id in small:
         jobs.enqueue(submission_id)
+    jobs.close()
     doomed = _worker(database_url, "--stalled-after", "2")
     try:
         _wait_for(sessions, big, {Status.SCORING})
@@ -150,6 +151,7 @@ def test_jobs_queued_while_no_worker_runs_are_scored_when_one_starts(database_ur
     jobs.enqueue(ids[0])
     # ids[1:] were committed but their defer was lost (the server died in between):
     assert jobs.recover() == 3  # a restarted server defers every unfinished one again
+    jobs.close()
     worker = _worker(database_url, "--until-empty")
     out, _ = worker.communicate(timeout=120)
     assert worker.returncode == 0, out

@@ -50,6 +50,7 @@ def test_procrastinate_two_worker_processes_share_the_queue(database_url, sessio
     ids = [queued_submission(sessions) for _ in range(8)]
     for i in ids:
         jobs.enqueue(i)
+    jobs.close()
     workers = [subprocess.Popen(
         [sys.executable, "-m", "capeval.server.worker", "--database-url", database_url,
          "--until-empty"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -66,3 +67,28 @@ def test_procrastinate_two_worker_processes_share_the_queue(database_url, sessio
 def test_procrastinate_needs_postgresql(tmp_path):
     with pytest.raises(ValueError, match="needs PostgreSQL"):
         ProcrastinateQueue(f"sqlite:///{tmp_path / 'x.db'}")
+
+
+@pytest.mark.parametrize("database_url", ["postgresql"], indirect=True)
+def test_the_app_on_postgresql_leaves_scoring_to_worker_processes(database_url, sessions):
+    from fastapi.testclient import TestClient
+    from server_data import bearer, make_challenge, results_json
+
+    from capeval.server.core.config import load_settings
+    from capeval.server.main import create_app
+
+    tokens = make_challenge(sessions)
+    app = create_app(load_settings(database_url=database_url), configure_logs=False)
+    with TestClient(app) as client:
+        assert client.get("/api/health").json()["queue"] == "procrastinate"
+        response = client.post("/api/challenges/coco/submissions",
+                               headers=bearer(tokens["alpha"]),
+                               files={"file": ("captions_val2014_x_results.json",
+                                               results_json())})
+        [sub] = response.json()["submissions"]
+        worker = subprocess.run(
+            [sys.executable, "-m", "capeval.server.worker", "--database-url", database_url,
+             "--until-empty"], capture_output=True, text=True, timeout=120)
+        assert worker.returncode == 0, worker.stdout + worker.stderr
+        scored = client.get(f"/api/submissions/{sub['id']}", headers=bearer(tokens["alpha"]))
+        assert scored.json()["status"] == "scored"

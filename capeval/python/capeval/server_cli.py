@@ -195,6 +195,9 @@ def _serve(args: argparse.Namespace) -> int:
                   f"  sample submissions: {demo.samples[0].parent}/\n"
                   f"  try: CAPEVAL_TOKEN={demo.team_token} capeval submit --server {url} "
                   f"--challenge {SLUG} {demo.samples[0]} --wait", flush=True)
+        else:
+            print("A new token for a team: capeval admin token issue --team NAME "
+                  "(the demo team is 'demo')", flush=True)
     print(f"capeval server on {url}  (API docs: {url}/api/docs; Ctrl-C stops)", flush=True)
     uvicorn.run(create_app(settings.model_copy(update={"migrate": False})), host=args.host,
                 port=args.port, log_config=None, access_log=False)
@@ -355,5 +358,8 @@ def _enqueue(settings, ids: list[int]) -> None:
 
         jobs = ProcrastinateQueue(settings.database_url)
         jobs.ensure_schema()
-        for submission_id in ids:
-            jobs.enqueue(submission_id)
+        try:
+            for submission_id in ids:
+                jobs.enqueue(submission_id)
+        finally:
+            jobs.close()

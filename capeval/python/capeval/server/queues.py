@@ -136,6 +136,8 @@ class ProcrastinateQueue:
         self.app = procrastinate.App(
             connector=procrastinate.PsycopgConnector(conninfo=_conninfo(database_url)))
         self._sessions: sessionmaker[Session] | None = None
+        self._lock = threading.Lock()
+        self._opened = False
         self.task = self.app.task(name="capeval.score_submission", queue=QUEUE_NAME,
                                   retry=procrastinate.RetryStrategy(max_attempts=5, wait=2),
                                   pass_context=False)(self._score)
@@ -152,23 +154,33 @@ class ProcrastinateQueue:
                 self.app.schema_manager.apply_schema()
 
     def enqueue(self, submission_id: int) -> None:
-        with self.app.open():
-            self.task.defer(submission_id=submission_id)
+        self._open()
+        self.task.defer(submission_id=submission_id)
+
+    def _open(self) -> None:
+        """Open the connection pool once, at the first job (thread-safe; the server's
+        request threads share it)."""
+        with self._lock:
+            if not self._opened:
+                self.app.open()
+                self._opened = True
 
     def recover(self) -> int:
         """Defer a job for every unfinished submission (one whose job may have been lost
         between the commit and the defer); duplicates are harmless. Returns how many."""
         ids = unfinished(self._sessionmaker())
-        if ids:
-            with self.app.open():
-                for submission_id in ids:
-                    self.task.defer(submission_id=submission_id)
+        for submission_id in ids:
+            self.enqueue(submission_id)
         return len(ids)
 
     def join(self) -> None:
         """Nothing to wait for here: separate worker processes run the jobs."""
 
     def close(self) -> None:
+        with self._lock:
+            if self._opened:
+                self.app.close()
+                self._opened = False
         if self._sessions is not None:
             self._sessions.kw["bind"].dispose()
 

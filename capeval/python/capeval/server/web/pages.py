@@ -150,7 +150,7 @@ def submit_page(slug: str, request: Request, session: SessionDep):
 
 
 @router.post("/challenges/{slug}/submit", response_class=HTMLResponse)
-async def submit_form(slug: str, request: Request, session: SessionDep,
+def submit_form(slug: str, request: Request, session: SessionDep,
                       file: UploadFile, csrf: Annotated[str, Form()] = "",
                       split: Annotated[str, Form()] = "",
                       method_name: Annotated[str, Form()] = "",
@@ -159,7 +159,7 @@ async def submit_form(slug: str, request: Request, session: SessionDep,
     principal = _principal(request, session)
     _check_form(request, principal, csrf)
     challenge = crud.challenge_or_404(session, slug)
-    data = await file.read(request.app.state.settings.max_upload_bytes + 1)
+    data = file.file.read(request.app.state.settings.max_upload_bytes + 1)  # in a worker thread
     form = {"split": split, "method_name": method_name, "description": description,
             "paper_url": paper_url}
     try:

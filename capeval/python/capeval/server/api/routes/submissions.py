@@ -36,7 +36,7 @@ def _out(session, sub) -> SubmissionOut:
 
 @router.post("/challenges/{slug}/submissions", status_code=201, response_model=SubmissionsOut,
              responses=REFUSALS)
-async def upload(request: Request, slug: str, session: SessionDep, principal: TeamDep,
+def upload(request: Request, slug: str, session: SessionDep, principal: TeamDep,
                  file: Annotated[UploadFile, File(description=(
                      "a COCO results JSON, or a zip of captions_<split>_<method>_results.json "
                      "files, one per split"))],
@@ -46,8 +46,10 @@ async def upload(request: Request, slug: str, session: SessionDep, principal: Te
                  description: Annotated[str, Form(max_length=5000)] = "",
                  paper_url: Annotated[str | None, Form(max_length=500)] = None) -> SubmissionsOut:
     """Upload results; they are validated at once and queued for scoring."""
+    # A plain function, so FastAPI runs it in its thread pool: validation and the
+    # database work must not block the event loop that serves the other requests.
     challenge = crud.challenge_or_404(session, slug)
-    data = await file.read(request.app.state.settings.max_upload_bytes + 1)
+    data = file.file.read(request.app.state.settings.max_upload_bytes + 1)
     ids = crud.submit_and_enqueue(request, session, principal, challenge, file.filename, data,
                                   split=split or None, method_name=method_name,
                                   description=description, paper_url=paper_url or None)
