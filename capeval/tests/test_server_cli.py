@@ -144,3 +144,15 @@ def test_serve_starts_with_the_demo_and_its_printed_token_works(tmp_path):
     finally:
         process.terminate()
         process.communicate(timeout=30)
+
+
+def test_bad_settings_are_an_error_message_not_a_traceback(tmp_path, capsys):
+    typo = tmp_path / "typo.toml"
+    typo.write_text('databse_url = "sqlite:///x.db"\n')
+    for path, message in [(tmp_path / "nope.toml", "no such settings file"),
+                          (typo, "databse_url: Extra inputs are not permitted")]:
+        with pytest.raises(SystemExit) as exit_:
+            main(["admin", "--settings", str(path), "challenge", "list"])
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err
+        assert message in err and str(path) in err

@@ -219,3 +219,14 @@ def test_revoked_tokens_stop_working(server):
     with client.app.state.sessions.begin() as session:
         assert revoke(session, prefix) == 1
     assert client.get("/api/me", headers=bearer(tokens["beta"])).status_code == 401
+
+
+def test_team_supplied_text_is_escaped_on_the_pages(server):
+    client, tokens = server
+    script = "<script>alert('x')</script>"
+    [sub] = _upload(client, tokens["alpha"], "captions_val2014_x_results.json",
+                    results_json(), method_name=script, description=script).json()["submissions"]
+    client.app.state.queue.join()
+    client.post(f"/api/submissions/{sub['id']}/publication", headers=bearer(tokens["alpha"]))
+    page = client.get("/challenges/coco/leaderboard").text
+    assert script not in page and "&lt;script&gt;" in page

@@ -160,11 +160,21 @@ def _limit(text: str) -> int | None:
 
 
 def _settings(args: argparse.Namespace, **overrides):
+    from pydantic import ValidationError
+
     from capeval.server.core.config import load_settings
 
     if args.database_url:
         overrides["database_url"] = args.database_url
-    return load_settings(args.settings, **overrides)
+    try:
+        return load_settings(args.settings, **overrides)
+    except FileNotFoundError as error:
+        raise SystemExit(_error(str(error))) from None
+    except ValidationError as error:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}"
+                             for e in error.errors())
+        source = args.settings or "the CAPEVAL_* environment variables"
+        raise SystemExit(_error(f"bad settings in {source}: {problems}")) from None
 
 
 def _error(message: str) -> int:

@@ -71,6 +71,10 @@ class Settings(BaseSettings):
 def load_settings(settings_file: str | Path | None = None, **overrides) -> Settings:
     """Settings from the environment (and `settings_file`, or $CAPEVAL_SETTINGS_FILE)."""
     if settings_file is not None:
+        if not Path(settings_file).is_file():
+            raise FileNotFoundError(f"{settings_file}: no such settings file. Fix: give the "
+                                    f"path of a TOML file with settings such as "
+                                    f"database_url = \"sqlite:///capeval-server.db\"")
         previous = os.environ.get("CAPEVAL_SETTINGS_FILE")
         os.environ["CAPEVAL_SETTINGS_FILE"] = str(settings_file)
         try:
