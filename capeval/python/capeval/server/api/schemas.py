@@ -102,27 +102,12 @@ class SubmissionsOut(BaseModel):
     submissions: list[SubmissionOut]
 
 
-class EntryOut(BaseModel):
-    rank: int
-    team: str
-    submission_id: int
-    method_name: str
-    description: str
-    paper_url: str | None
-    published_at: datetime
-    scores: dict[str, float]
-
-    @classmethod
-    def of(cls, entry: Entry) -> EntryOut:
-        return cls(**vars(entry))
-
-
 class LeaderboardOut(BaseModel):
     challenge: str
     split: str
     reference_set: str
     sort: str
-    entries: list[EntryOut]
+    entries: list[Entry]  # a dataclass of the service; pydantic validates it as is
 
 
 class DescriptionIn(BaseModel):

@@ -10,7 +10,7 @@ from sqlalchemy.orm import selectinload
 
 from capeval.server import crud
 from capeval.server.api.deps import SessionDep
-from capeval.server.api.schemas import ChallengeOut, EntryOut, LeaderboardOut
+from capeval.server.api.schemas import ChallengeOut, LeaderboardOut
 from capeval.server.models import Challenge, Split
 from capeval.server.services.leaderboards import DEFAULT_SORT, METRIC_KEYS, leaderboard
 
@@ -47,4 +47,4 @@ def get_leaderboard(
     except ValueError as error:
         raise HTTPException(422, str(error)) from None
     return LeaderboardOut(challenge=slug, split=split, reference_set=rs.name, sort=sort,
-                          entries=[EntryOut.of(e) for e in entries])
+                          entries=entries)
