@@ -16,6 +16,7 @@ import uuid
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+import anyio
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.responses import JSONResponse
@@ -52,9 +53,13 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
     async def lifespan(app: FastAPI):
         if settings.migrate:
             migrate(settings.database_url)
-        engine = make_engine(settings.database_url)
+        # Requests hold at most database_pool_size sessions at once (api/deps.py:
+        # session_slot); the few connections beyond serve the scoring thread.
+        engine = make_engine(settings.database_url, pool_size=settings.database_pool_size,
+                             max_overflow=2)
         app.state.engine = engine
         app.state.sessions = session_factory(engine)
+        app.state.session_slots = anyio.Semaphore(settings.database_pool_size)
         app.state.queue = make_queue(settings, app.state.sessions)
         recovered = app.state.queue.recover()
         log.info("capeval server ready", extra={

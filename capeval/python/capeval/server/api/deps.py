@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -44,7 +44,21 @@ class Principal:
 ANONYMOUS = Principal()
 
 
-def get_session(request: Request) -> Iterator[Session]:
+async def session_slot(request: Request) -> AsyncIterator[None]:
+    """Wait for one of the database pool's connections before opening a session; the
+    waiting is done in the event loop, holding no worker thread.
+
+    Without it, more concurrent requests than the pool has connections deadlock: every
+    worker thread of the thread pool (anyio's 40) waits in the database pool for a
+    connection, while the requests holding the connections wait for a worker thread to
+    validate their response model (which FastAPI does on the thread pool for a sync
+    endpoint, before the session is closed). The load test found it (benches/)."""
+    async with request.app.state.session_slots:
+        yield
+
+
+def get_session(request: Request,
+                _slot: Annotated[None, Depends(session_slot)]) -> Iterator[Session]:
     with request.app.state.sessions() as session:
         yield session
 

@@ -35,6 +35,8 @@ class Settings(BaseSettings):
                             "procrastinate (separate `capeval worker` processes) for PostgreSQL")
     max_upload_bytes: int = Field(MAX_UPLOAD_BYTES, gt=0,
                                   description="largest upload accepted, zips unpacked included")
+    database_pool_size: int = Field(20, ge=1, description="database connections the "
+                                    "requests of one server process use at once")
     log_format: Literal["json", "text"] = Field("json", description="one JSON object per "
                                                 "log line, or plain text")
     log_level: str = "INFO"

@@ -1,0 +1,47 @@
+"""The server load test runs at tiny sizes against the real server, with no errors.
+
+The figures themselves are not asserted (they are the benchmark's, recorded in
+docs/benchmarks.md); this keeps the script working, and the second test keeps the
+server answering more concurrent requests than it has worker threads and database
+connections (40 + 20), which once deadlocked it for 30 s at a time.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[1] / "benches" / "bench_server_load.py"
+ROW = r"\| {phase} \| {kind} \| [\d,]+ \| 0 \| "
+
+
+def run_bench(data: Path, *args: str) -> str:
+    out = subprocess.run([sys.executable, str(BENCH), "--data", str(data), "--backend", "sqlite",
+                          *args], capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return out.stdout
+
+
+def test_bench_server_load_tiny(coco_data_dir):
+    text = run_bench(coco_data_dir, "--readers", "5", "--requests-per-reader", "4",
+                     "--submissions", "2", "--published", "2", "--images", "50")
+    assert "| phase | request | n | errors | req/s | p50 ms |" in text, text
+    for phase, kind in [("readers alone", "leaderboard JSON"),
+                        ("readers alone", "leaderboard HTML"),
+                        ("readers \\+ uploads", "leaderboard JSON"),
+                        ("readers \\+ uploads", r"upload \(POST submissions\)"),
+                        ("readers \\+ uploads", r"publish \(POST publication\)")]:
+        assert re.search(ROW.format(phase=phase, kind=kind), text), (phase, kind, text)
+    assert "submissions: 2 of 2 scored" in text, text
+    assert "leaderboard at the end: 2 entries" in text, text
+    assert "total errors: 0;" in text, text
+
+
+def test_bench_server_more_readers_than_threads_and_connections(coco_data_dir):
+    text = run_bench(coco_data_dir, "--readers", "80", "--requests-per-reader", "3",
+                     "--submissions", "1", "--published", "1", "--images", "50",
+                     "--no-baseline")
+    assert re.search(ROW.format(phase="readers \\+ uploads", kind="leaderboard JSON"), text), text
+    assert "total errors: 0;" in text, text
