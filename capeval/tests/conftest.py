@@ -113,3 +113,31 @@ def server(sessions, database_url):
                                    log_format="text"), configure_logs=False)
     with TestClient(app) as client:
         yield client, tokens
+
+
+CHROMIUM = os.environ.get("CAPEVAL_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu",
+                  "--disable-background-networking"]
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Debian's Chromium driven by Playwright (CAPEVAL_CHROMIUM names another binary)."""
+    if not Path(CHROMIUM).exists() and shutil.which(CHROMIUM) is None:
+        _missing(f"no Chromium at {CHROMIUM} (apt-get install chromium, or set "
+                 f"CAPEVAL_CHROMIUM)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        yield browser
+        browser.close()
+
+
+@pytest.fixture
+def artifacts() -> Path:
+    """Where tests save what people should look at (screenshots): $CAPEVAL_TEST_ARTIFACTS,
+    default test-artifacts/ at the repository root."""
+    path = Path(os.environ.get("CAPEVAL_TEST_ARTIFACTS", REPO_ROOT / "test-artifacts"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path

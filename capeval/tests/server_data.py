@@ -91,6 +91,14 @@ def zip_of(files: dict[str, bytes]) -> bytes:
     return buffer.getvalue()
 
 
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 class running_server:
     """The real app under uvicorn on 127.0.0.1 (a free port) in a background thread:
     ``with running_server(url) as base_url: ...``; `.app` is the FastAPI app."""
@@ -104,15 +112,12 @@ class running_server:
                                             **settings), configure_logs=False)
 
     def __enter__(self) -> str:
-        import socket
         import threading
         import time
 
         import uvicorn
 
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
+        port = free_port()
         self._server = uvicorn.Server(uvicorn.Config(self.app, host="127.0.0.1", port=port,
                                                      log_config=None, access_log=False))
         self._thread = threading.Thread(target=self._server.run, daemon=True)

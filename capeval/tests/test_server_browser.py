@@ -6,36 +6,10 @@ test-artifacts/ at the repository root)."""
 
 from __future__ import annotations
 
-import os
-import shutil
 from pathlib import Path
 
 import pytest
-from conftest import REPO_ROOT, _missing
 from server_data import RESULTS, make_challenge, results_json, running_server
-
-CHROMIUM = os.environ.get("CAPEVAL_CHROMIUM", "/usr/bin/chromium")
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not Path(CHROMIUM).exists() and shutil.which(CHROMIUM) is None:
-        _missing(f"no Chromium at {CHROMIUM} (apt-get install chromium, or set "
-                 f"CAPEVAL_CHROMIUM)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        yield browser
-        browser.close()
-
-
-@pytest.fixture
-def artifacts() -> Path:
-    path = Path(os.environ.get("CAPEVAL_TEST_ARTIFACTS", REPO_ROOT / "test-artifacts"))
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 @pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)

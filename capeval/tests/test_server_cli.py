@@ -113,9 +113,9 @@ def test_serve_starts_with_the_demo_and_its_printed_token_works(tmp_path):
     import sys
 
     import httpx
-    from test_server_faults import _free_port
+    from server_data import free_port
 
-    port = _free_port()
+    port = free_port()
     process = subprocess.Popen([sys.executable, "-m", "capeval.cli", "serve", "--port",
                                 str(port)], cwd=tmp_path, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True,

@@ -12,7 +12,7 @@ import time
 
 import httpx
 import pytest
-from server_data import bearer, queued_submission
+from server_data import bearer, free_port, queued_submission
 from sqlalchemy import func, select
 
 from capeval.server.models import Score, Status, Submission
@@ -112,7 +112,7 @@ def test_a_server_killed_mid_job_and_restarted_scores_everything_once(
         admin_token = admin.issue(session, admin=True)
 
     def serve():
-        port = _free_port()
+        port = free_port()
         process = subprocess.Popen(
             [sys.executable, "-m", "capeval.cli", "serve", "--database-url", database_url,
              "--port", str(port), "--no-demo"], cwd=tmp_path, stdout=subprocess.PIPE,
@@ -158,14 +158,6 @@ def test_jobs_queued_while_no_worker_runs_are_scored_when_one_starts(database_ur
     _consistent(sessions, ids)
     with sessions() as session:
         assert [session.get(Submission, i).attempts for i in ids] == [1, 1, 1]
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 def _get(url, token, timeout=30.0):
