@@ -7,6 +7,7 @@ use capeval_core::bleu::BleuStats;
 use capeval_core::cider::{CiderD, SIGMA};
 use capeval_core::corpus::Vocab;
 use capeval_core::evaluate::{self as core, Metrics};
+use capeval_core::meteor::stem::EnglishStemmer;
 use capeval_core::ptb;
 use pyo3::exceptions::{PyKeyError, PyValueError};
 use pyo3::prelude::*;
@@ -22,6 +23,15 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 #[pyfunction]
 fn tokenize(py: Python<'_>, captions: Vec<String>) -> Vec<String> {
     py.detach(|| ptb::tokenize_batch(&captions))
+}
+
+/// METEOR's English stems of `words` (the stem matcher's stemmer).
+#[pyfunction]
+fn meteor_stem(py: Python<'_>, words: Vec<String>) -> Vec<String> {
+    py.detach(|| {
+        let stemmer = EnglishStemmer::new();
+        words.iter().map(|w| stemmer.stem(w)).collect()
+    })
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict>> {
@@ -203,6 +213,7 @@ impl CiderDCorpus {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tokenize, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(meteor_stem, m)?)?;
     m.add_class::<CiderDCorpus>()?;
     m.add("CIDER_SIGMA", SIGMA)?;
     Ok(())

@@ -149,3 +149,35 @@ def official_scores(gts: dict, res: dict, metrics=("bleu", "rouge", "cider")) ->
         score, scores = Cider().compute_score(gts, res)
         out["CIDEr"] = (score, list(scores))
     return out
+
+
+METEOR_JAR = OFFICIAL_DIR / "meteor" / "meteor-1.5.jar"
+METEOR_ORACLE = Path(__file__).resolve().parent / "oracle" / "MeteorOracle.java"
+
+
+def meteor_jar_lines(mode: str, lines: list[str]) -> list[str]:
+    """Our MeteorOracle.java run on the official jar: one answer per line of `lines`
+    ("stem": the jar's English stem of a word; "norm": its -norm normalisation)."""
+    if any("\n" in line or "\r" in line for line in lines):
+        raise ValueError("one item per line: no line breaks inside an item")
+    out = subprocess.run(
+        ["java", "-Xmx1G", "-cp", str(METEOR_JAR), str(METEOR_ORACLE), mode],
+        input="".join(line + "\n" for line in lines).encode(), check=True,
+        capture_output=True, env={**os.environ, "LC_ALL": "C.UTF-8"}).stdout.decode()
+    answers = out.split("\n")[:-1]
+    if len(answers) != len(lines):
+        raise RuntimeError(f"the oracle answered {len(answers)} lines for {len(lines)}")
+    return answers
+
+
+def meteor_wordnet_vocabulary() -> list[str]:
+    """Every word of the WordNet files inside the jar: the synonym sets' words and both
+    columns of the morphological exceptions."""
+    import zipfile
+
+    with zipfile.ZipFile(METEOR_JAR) as jar:
+        synsets = jar.read("synonym/english.synsets").decode("utf-8").split("\n")
+        exceptions = jar.read("synonym/english.exceptions").decode("utf-8").split("\n")
+    words = set(synsets[0::2]) | set(exceptions)
+    words.discard("")
+    return sorted(words)

@@ -7,6 +7,9 @@ CIDER_SIGMA: float
 def tokenize(captions: list[str]) -> list[str]:
     """Official PTB tokens of each caption, joined by single spaces."""
 
+def meteor_stem(words: list[str]) -> list[str]:
+    """METEOR's English stem of each word (Snowball English, as in meteor-1.5.jar)."""
+
 def evaluate(
     references: list[list[str]],
     hypotheses: list[str],

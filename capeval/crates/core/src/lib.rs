@@ -7,6 +7,7 @@ pub mod bleu;
 pub mod cider;
 pub mod corpus;
 pub mod evaluate;
+pub mod meteor;
 pub mod numeric;
 pub mod ptb;
 pub mod rouge;

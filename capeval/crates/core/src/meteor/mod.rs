@@ -1,0 +1,5 @@
+//! METEOR 1.5 as pycocoevalcap runs it (`-l en -norm`), without Java.
+//!
+//! Built up piece by piece, each tested against the official jar: so far the stemmer.
+
+pub mod stem;
