@@ -7,10 +7,12 @@ use capeval_core::bleu::BleuStats;
 use capeval_core::cider::{CiderD, SIGMA};
 use capeval_core::corpus::Vocab;
 use capeval_core::evaluate::{self as core, Metrics};
+use capeval_core::meteor::normalise::Normaliser;
 use capeval_core::meteor::stem::EnglishStemmer;
 use capeval_core::ptb;
 use pyo3::exceptions::{PyKeyError, PyValueError};
 use pyo3::prelude::*;
+use rayon::prelude::*;
 use pyo3::types::PyDict;
 use rustc_hash::FxHashMap;
 
@@ -32,6 +34,14 @@ fn meteor_stem(py: Python<'_>, words: Vec<String>) -> Vec<String> {
         let stemmer = EnglishStemmer::new();
         words.iter().map(|w| stemmer.stem(w)).collect()
     })
+}
+
+/// METEOR's `-norm` normalisation (English, punctuation kept) of each line, with the
+/// non-breaking prefixes of `prefixes` (the text of the jar's english.prefixes).
+#[pyfunction]
+fn meteor_normalise(py: Python<'_>, lines: Vec<String>, prefixes: &str) -> Vec<String> {
+    let normaliser = Normaliser::english(prefixes);
+    py.detach(|| lines.par_iter().map(|l| normaliser.normalise(l)).collect())
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict>> {
@@ -214,6 +224,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tokenize, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_stem, m)?)?;
+    m.add_function(wrap_pyfunction!(meteor_normalise, m)?)?;
     m.add_class::<CiderDCorpus>()?;
     m.add("CIDER_SIGMA", SIGMA)?;
     Ok(())

@@ -10,6 +10,9 @@ def tokenize(captions: list[str]) -> list[str]:
 def meteor_stem(words: list[str]) -> list[str]:
     """METEOR's English stem of each word (Snowball English, as in meteor-1.5.jar)."""
 
+def meteor_normalise(lines: list[str], prefixes: str) -> list[str]:
+    """METEOR's -norm normalisation (English, punctuation kept) of each line."""
+
 def evaluate(
     references: list[list[str]],
     hypotheses: list[str],
