@@ -8,6 +8,7 @@ use capeval_core::cider::{CiderD, SIGMA};
 use capeval_core::corpus::Vocab;
 use capeval_core::evaluate::{self as core, Metrics};
 use capeval_core::meteor::normalise::Normaliser;
+use capeval_core::meteor::Meteor;
 use capeval_core::meteor::stem::EnglishStemmer;
 use capeval_core::ptb;
 use pyo3::exceptions::{PyKeyError, PyValueError};
@@ -42,6 +43,20 @@ fn meteor_stem(py: Python<'_>, words: Vec<String>) -> Vec<String> {
 fn meteor_normalise(py: Python<'_>, lines: Vec<String>, prefixes: &str) -> Vec<String> {
     let normaliser = Normaliser::english(prefixes);
     py.detach(|| lines.par_iter().map(|l| normaliser.normalise(l)).collect())
+}
+
+/// METEOR statistics (the jar's 23 numbers) of each hypothesis against its references.
+#[pyfunction]
+fn meteor_segment_stats(py: Python<'_>, hypotheses: Vec<String>, references: Vec<Vec<String>>,
+                        prefixes: &str, function_words: &str) -> PyResult<Vec<Vec<f64>>> {
+    if hypotheses.len() != references.len() {
+        return Err(PyValueError::new_err("one list of references per hypothesis"));
+    }
+    let meteor = Meteor::new(prefixes, function_words);
+    Ok(py.detach(|| {
+        hypotheses.par_iter().zip(&references)
+            .map(|(h, r)| meteor.segment(h, r).to_vec()).collect()
+    }))
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict>> {
@@ -225,6 +240,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_stem, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_normalise, m)?)?;
+    m.add_function(wrap_pyfunction!(meteor_segment_stats, m)?)?;
     m.add_class::<CiderDCorpus>()?;
     m.add("CIDER_SIGMA", SIGMA)?;
     Ok(())

@@ -181,3 +181,26 @@ def meteor_wordnet_vocabulary() -> list[str]:
     words = set(synsets[0::2]) | set(exceptions)
     words.discard("")
     return sorted(words)
+
+
+def meteor_jar_stats(hypotheses: list[str], references: list[list[str]],
+                     modules: str = "exact stem synonym paraphrase") -> list[list[float]]:
+    """The jar's 23 statistics per segment, through its -stdio protocol as pycocoevalcap
+    drives it (one `SCORE ||| ref ||| ... ||| hyp` line per image), with `modules` only
+    (their default English weights)."""
+    weights = {"exact": "1.0", "stem": "0.6", "synonym": "0.8", "paraphrase": "0.6"}
+    names = modules.split()
+    lines = ["SCORE ||| " + " ||| ".join([*refs, hyp]) for hyp, refs in
+             zip(hypotheses, references, strict=True)]
+    if any("\n" in line for line in lines):
+        raise ValueError("no line breaks inside captions")
+    out = subprocess.run(
+        ["java", "-Xmx2G", "-jar", str(METEOR_JAR), "-", "-", "-stdio", "-l", "en", "-norm",
+         "-m", " ".join(names), "-w", " ".join(weights[n] for n in names)],
+        input="".join(line + "\n" for line in lines).encode(), capture_output=True,
+        check=True, cwd=METEOR_JAR.parent, env={**os.environ, "LC_ALL": "C.UTF-8"},
+    ).stdout.decode()
+    answers = out.split("\n")[:-1]
+    if len(answers) != len(lines):
+        raise RuntimeError(f"the jar answered {len(answers)} lines for {len(lines)}")
+    return [[float(x) for x in answer.split()] for answer in answers]

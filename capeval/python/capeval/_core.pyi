@@ -13,6 +13,10 @@ def meteor_stem(words: list[str]) -> list[str]:
 def meteor_normalise(lines: list[str], prefixes: str) -> list[str]:
     """METEOR's -norm normalisation (English, punctuation kept) of each line."""
 
+def meteor_segment_stats(hypotheses: list[str], references: list[list[str]], prefixes: str,
+                         function_words: str) -> list[list[float]]:
+    """METEOR's 23 statistics of each hypothesis against its best reference."""
+
 def evaluate(
     references: list[list[str]],
     hypotheses: list[str],

@@ -1,0 +1,78 @@
+"""METEOR's aligner and statistics against the official jar, module by module, on real
+COCO captions tokenized as pycocoevalcap passes them to METEOR."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import pytest
+
+from capeval import _core
+
+
+def _resources() -> tuple[str, str]:
+    from oracle import METEOR_JAR
+
+    with zipfile.ZipFile(METEOR_JAR) as jar:
+        return (jar.read("nonbreaking/english.prefixes").decode("utf-8"),
+                jar.read("function/english.words").decode("utf-8"))
+
+
+@pytest.fixture(scope="module")
+def fakecap(coco_data_dir) -> tuple[list[str], list[list[str]]]:
+    """The fakecap sample (1,000 images) and its references, PTB-tokenized."""
+    refs = json.loads((coco_data_dir / "captions_val2014.json").read_text("utf-8"))
+    results = json.loads((coco_data_dir / "results_val2014_fakecap1000.json").read_text())
+    by_image: dict[int, list[str]] = {}
+    for a in refs["annotations"]:
+        by_image.setdefault(a["image_id"], []).append(a["caption"])
+    ids = [r["image_id"] for r in results]
+    hyps = _core.tokenize([r["caption"] for r in results])
+    flat = _core.tokenize([c for i in ids for c in by_image[i]])
+    references, k = [], 0
+    for i in ids:
+        references.append(flat[k:k + len(by_image[i])])
+        k += len(by_image[i])
+    return hyps, references
+
+
+def test_exact_and_stem_statistics_equal_the_jars(java_available, fakecap):
+    from oracle import meteor_jar_stats
+
+    hyps, refs = fakecap
+    official = meteor_jar_stats(hyps, refs, modules="exact stem")
+    ours = _core.meteor_segment_stats(hyps, refs, *_resources())
+    wrong = [(i, hyps[i], o, u) for i, (o, u) in enumerate(zip(official, ours, strict=True))
+             if o != u]
+    assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
+
+
+@pytest.fixture(scope="module")
+def heldout(coco_data_dir) -> tuple[list[str], list[list[str]]]:
+    """The held-out human captions of val2014 (40,504 images) and the other 4 references."""
+    refs = json.loads((coco_data_dir / "captions_val2014_refs4.json").read_text("utf-8"))
+    results = json.loads((coco_data_dir / "results_val2014_heldout_human.json").read_text())
+    by_image: dict[int, list[str]] = {}
+    for a in refs["annotations"]:
+        by_image.setdefault(a["image_id"], []).append(a["caption"])
+    ids = [r["image_id"] for r in results]
+    hyps = _core.tokenize([r["caption"] for r in results])
+    flat = _core.tokenize([c for i in ids for c in by_image[i]])
+    references, k = [], 0
+    for i in ids:
+        references.append(flat[k:k + len(by_image[i])])
+        k += len(by_image[i])
+    return hyps, references
+
+
+@pytest.mark.slow
+def test_exact_and_stem_statistics_on_all_of_val2014(java_available, heldout):
+    from oracle import meteor_jar_stats
+
+    hyps, refs = heldout
+    official = meteor_jar_stats(hyps, refs, modules="exact stem")
+    ours = _core.meteor_segment_stats(hyps, refs, *_resources())
+    wrong = [(i, hyps[i], o, u) for i, (o, u) in enumerate(zip(official, ours, strict=True))
+             if o != u]
+    assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
