@@ -9,6 +9,7 @@ use capeval_core::corpus::Vocab;
 use capeval_core::evaluate::{self as core, Metrics};
 use capeval_core::meteor::normalise::Normaliser;
 use capeval_core::meteor::Meteor;
+use capeval_core::meteor::synonym::Synonyms;
 use capeval_core::meteor::stem::EnglishStemmer;
 use capeval_core::ptb;
 use pyo3::exceptions::{PyKeyError, PyValueError};
@@ -46,13 +47,20 @@ fn meteor_normalise(py: Python<'_>, lines: Vec<String>, prefixes: &str) -> Vec<S
 }
 
 /// METEOR statistics (the jar's 23 numbers) of each hypothesis against its references.
+/// `synonyms`: (english.synsets, english.exceptions) to switch the synonym matcher on.
 #[pyfunction]
+#[pyo3(signature = (hypotheses, references, prefixes, function_words, synonyms=None))]
 fn meteor_segment_stats(py: Python<'_>, hypotheses: Vec<String>, references: Vec<Vec<String>>,
-                        prefixes: &str, function_words: &str) -> PyResult<Vec<Vec<f64>>> {
+                        prefixes: &str, function_words: &str,
+                        synonyms: Option<(String, String)>) -> PyResult<Vec<Vec<f64>>> {
     if hypotheses.len() != references.len() {
         return Err(PyValueError::new_err("one list of references per hypothesis"));
     }
-    let meteor = Meteor::new(prefixes, function_words);
+    let mut meteor = Meteor::new(prefixes, function_words);
+    if let Some((synsets, exceptions)) = synonyms {
+        let table = Synonyms::new(&synsets, &exceptions).map_err(PyValueError::new_err)?;
+        meteor = meteor.with_synonyms(table);
+    }
     Ok(py.detach(|| {
         hypotheses.par_iter().zip(&references)
             .map(|(h, r)| meteor.segment(h, r).to_vec()).collect()

@@ -11,12 +11,24 @@ import pytest
 from capeval import _core
 
 
-def _resources() -> tuple[str, str]:
+def _jar_text(name: str) -> str:
     from oracle import METEOR_JAR
 
     with zipfile.ZipFile(METEOR_JAR) as jar:
-        return (jar.read("nonbreaking/english.prefixes").decode("utf-8"),
-                jar.read("function/english.words").decode("utf-8"))
+        return jar.read(name).decode("utf-8")
+
+
+def _resources() -> tuple[str, str]:
+    return _jar_text("nonbreaking/english.prefixes"), _jar_text("function/english.words")
+
+
+def _synonyms() -> tuple[str, str]:
+    return _jar_text("synonym/english.synsets"), _jar_text("synonym/english.exceptions")
+
+
+def _differences(official, ours, hyps):
+    return [(i, hyps[i], o, u) for i, (o, u) in enumerate(zip(official, ours, strict=True))
+            if o != u]
 
 
 @pytest.fixture(scope="module")
@@ -75,4 +87,25 @@ def test_exact_and_stem_statistics_on_all_of_val2014(java_available, heldout):
     ours = _core.meteor_segment_stats(hyps, refs, *_resources())
     wrong = [(i, hyps[i], o, u) for i, (o, u) in enumerate(zip(official, ours, strict=True))
              if o != u]
+    assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
+
+
+def test_exact_stem_and_synonym_statistics_equal_the_jars(java_available, fakecap):
+    from oracle import meteor_jar_stats
+
+    hyps, refs = fakecap
+    official = meteor_jar_stats(hyps, refs, modules="exact stem synonym")
+    ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms())
+    wrong = _differences(official, ours, hyps)
+    assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
+
+
+@pytest.mark.slow
+def test_exact_stem_and_synonym_statistics_on_all_of_val2014(java_available, heldout):
+    from oracle import meteor_jar_stats
+
+    hyps, refs = heldout
+    official = meteor_jar_stats(hyps, refs, modules="exact stem synonym")
+    ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms())
+    wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"

@@ -14,7 +14,8 @@ def meteor_normalise(lines: list[str], prefixes: str) -> list[str]:
     """METEOR's -norm normalisation (English, punctuation kept) of each line."""
 
 def meteor_segment_stats(hypotheses: list[str], references: list[list[str]], prefixes: str,
-                         function_words: str) -> list[list[float]]:
+                         function_words: str,
+                         synonyms: tuple[str, str] | None = None) -> list[list[float]]:
     """METEOR's 23 statistics of each hypothesis against its best reference."""
 
 def evaluate(

@@ -10,6 +10,7 @@
 use rustc_hash::FxHashSet;
 
 use super::stem::EnglishStemmer;
+use super::synonym::Synonyms;
 
 /// Module numbers, in the order the jar runs them for English.
 pub const EXACT: usize = 0;
@@ -149,9 +150,8 @@ impl Path {
 pub struct Aligner<'a> {
     pub function_words: &'a FxHashSet<String>,
     pub stemmer: &'a EnglishStemmer,
-    /// Extra matchers after exact and stem (synonyms, paraphrases), each adding its
-    /// candidates to the stage; `None` entries are modules switched off.
-    pub synonyms: Option<&'a dyn Fn(&[&str], &[&str], &mut Stage)>,
+    /// The matchers after exact and stem; `None` switches one off.
+    pub synonyms: Option<&'a Synonyms>,
     pub paraphrases: Option<&'a dyn Fn(&[&str], &[&str], &mut Stage)>,
 }
 
@@ -168,7 +168,7 @@ impl Aligner<'_> {
             let s2: Vec<i32> = reference.iter().map(|w| java_hash(&self.stemmer.stem(w))).collect();
             stage.word_pairs(STEM, &s1, &s2, true);
             if let Some(synonyms) = self.synonyms {
-                synonyms(test, reference, &mut stage);
+                synonyms.add_matches(test, reference, &mut stage);
             }
             if let Some(paraphrases) = self.paraphrases {
                 paraphrases(test, reference, &mut stage);

@@ -8,6 +8,7 @@ pub mod align;
 pub mod normalise;
 pub mod score;
 pub mod stem;
+pub mod synonym;
 
 use rustc_hash::FxHashSet;
 
@@ -15,12 +16,14 @@ use align::Aligner;
 use normalise::Normaliser;
 use score::Stats;
 use stem::EnglishStemmer;
+use synonym::Synonyms;
 
 /// Everything METEOR needs, loaded once.
 pub struct Meteor {
     normaliser: Normaliser,
     function_words: FxHashSet<String>,
     stemmer: EnglishStemmer,
+    synonyms: Option<Synonyms>,
 }
 
 /// Java's StringTokenizer delimiters.
@@ -36,7 +39,14 @@ impl Meteor {
             normaliser: Normaliser::english(prefixes),
             function_words: function_words.lines().map(str::to_string).collect(),
             stemmer: EnglishStemmer::new(),
+            synonyms: None,
         }
+    }
+
+    /// Switch the synonym matcher on with these WordNet files.
+    pub fn with_synonyms(mut self, synonyms: Synonyms) -> Self {
+        self.synonyms = Some(synonyms);
+        self
     }
 
     /// A line as the aligner sees it: normalised, then lower-cased.
@@ -50,7 +60,7 @@ impl Meteor {
         let hyp = self.prepare(hypothesis);
         let hyp_words = words(&hyp);
         let aligner = Aligner { function_words: &self.function_words, stemmer: &self.stemmer,
-                                synonyms: None, paraphrases: None };
+                                synonyms: self.synonyms.as_ref(), paraphrases: None };
         let mut best: Option<(f64, Stats)> = None;
         for reference in references {
             let r = self.prepare(reference);
