@@ -9,6 +9,8 @@ use capeval_core::corpus::Vocab;
 use capeval_core::evaluate::{self as core, Metrics};
 use capeval_core::meteor::normalise::Normaliser;
 use capeval_core::meteor::Meteor;
+use capeval_core::meteor::score::Stats;
+use capeval_core::meteor::paraphrase::Paraphrases;
 use capeval_core::meteor::synonym::Synonyms;
 use capeval_core::meteor::stem::EnglishStemmer;
 use capeval_core::ptb;
@@ -49,10 +51,14 @@ fn meteor_normalise(py: Python<'_>, lines: Vec<String>, prefixes: &str) -> Vec<S
 /// METEOR statistics (the jar's 23 numbers) of each hypothesis against its references.
 /// `synonyms`: (english.synsets, english.exceptions) to switch the synonym matcher on.
 #[pyfunction]
-#[pyo3(signature = (hypotheses, references, prefixes, function_words, synonyms=None))]
+/// `paraphrases`: the path of paraphrase-en.gz to switch the paraphrase matcher on.
+#[pyo3(signature = (hypotheses, references, prefixes, function_words, synonyms=None,
+                    paraphrases=None))]
+#[allow(clippy::too_many_arguments)]
 fn meteor_segment_stats(py: Python<'_>, hypotheses: Vec<String>, references: Vec<Vec<String>>,
                         prefixes: &str, function_words: &str,
-                        synonyms: Option<(String, String)>) -> PyResult<Vec<Vec<f64>>> {
+                        synonyms: Option<(String, String)>,
+                        paraphrases: Option<std::path::PathBuf>) -> PyResult<Vec<Vec<f64>>> {
     if hypotheses.len() != references.len() {
         return Err(PyValueError::new_err("one list of references per hypothesis"));
     }
@@ -61,10 +67,22 @@ fn meteor_segment_stats(py: Python<'_>, hypotheses: Vec<String>, references: Vec
         let table = Synonyms::new(&synsets, &exceptions).map_err(PyValueError::new_err)?;
         meteor = meteor.with_synonyms(table);
     }
+    if let Some(path) = paraphrases {
+        let table = py.detach(|| std::fs::File::open(&path).and_then(Paraphrases::from_gzip))
+            .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;
+        meteor = meteor.with_paraphrases(table);
+    }
     Ok(py.detach(|| {
         hypotheses.par_iter().zip(&references)
             .map(|(h, r)| meteor.segment(h, r).to_vec()).collect()
     }))
+}
+
+/// The METEOR score of statistics (one segment's 23 numbers, or their sum).
+#[pyfunction]
+fn meteor_score(stats: Vec<f64>) -> PyResult<f64> {
+    Stats::from_slice(&stats).map(|s| s.score())
+        .ok_or_else(|| PyValueError::new_err("METEOR statistics are 23 numbers"))
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict>> {
@@ -249,6 +267,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(meteor_stem, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_normalise, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_segment_stats, m)?)?;
+    m.add_function(wrap_pyfunction!(meteor_score, m)?)?;
     m.add_class::<CiderDCorpus>()?;
     m.add("CIDER_SIGMA", SIGMA)?;
     Ok(())

@@ -109,3 +109,20 @@ def test_exact_stem_and_synonym_statistics_on_all_of_val2014(java_available, hel
     ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms())
     wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
+
+
+def _paraphrases() -> str:
+    from oracle import METEOR_JAR
+
+    return str(METEOR_JAR.parent / "data" / "paraphrase-en.gz")
+
+
+def test_all_modules_statistics_equal_the_jars(java_available, fakecap):
+    from oracle import meteor_jar_stats
+
+    hyps, refs = fakecap
+    official = meteor_jar_stats(hyps, refs)
+    ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms(),
+                                      paraphrases=_paraphrases())
+    wrong = _differences(official, ours, hyps)
+    assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"

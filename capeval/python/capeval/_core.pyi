@@ -15,8 +15,12 @@ def meteor_normalise(lines: list[str], prefixes: str) -> list[str]:
 
 def meteor_segment_stats(hypotheses: list[str], references: list[list[str]], prefixes: str,
                          function_words: str,
-                         synonyms: tuple[str, str] | None = None) -> list[list[float]]:
+                         synonyms: tuple[str, str] | None = None,
+                         paraphrases: str | None = None) -> list[list[float]]:
     """METEOR's 23 statistics of each hypothesis against its best reference."""
+
+def meteor_score(stats: list[float]) -> float:
+    """The METEOR score of 23 statistics (a segment's, or their sum over a corpus)."""
 
 def evaluate(
     references: list[list[str]],

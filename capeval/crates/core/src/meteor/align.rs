@@ -9,6 +9,7 @@
 
 use rustc_hash::FxHashSet;
 
+use super::paraphrase::Paraphrases;
 use super::stem::EnglishStemmer;
 use super::synonym::Synonyms;
 
@@ -53,7 +54,8 @@ pub struct Stage {
 }
 
 impl Stage {
-    fn new(words1: &[&str], words2: &[&str]) -> Self {
+    /// The empty stage of a test and a reference sentence.
+    pub fn for_words(words1: &[&str], words2: &[&str]) -> Self {
         Stage {
             keys1: words1.iter().map(|w| java_hash(w)).collect(),
             keys2: words2.iter().map(|w| java_hash(w)).collect(),
@@ -152,13 +154,13 @@ pub struct Aligner<'a> {
     pub stemmer: &'a EnglishStemmer,
     /// The matchers after exact and stem; `None` switches one off.
     pub synonyms: Option<&'a Synonyms>,
-    pub paraphrases: Option<&'a dyn Fn(&[&str], &[&str], &mut Stage)>,
+    pub paraphrases: Option<&'a Paraphrases>,
 }
 
 impl Aligner<'_> {
     /// Align `test` (the hypothesis words) with `reference`.
     pub fn align(&self, test: &[&str], reference: &[&str]) -> Alignment {
-        let mut stage = Stage::new(test, reference);
+        let mut stage = Stage::for_words(test, reference);
         // Identical sentences need exact matches only (avoids beam search errors).
         let identical = stage.keys1 == stage.keys2;
         let (k1, k2) = (stage.keys1.clone(), stage.keys2.clone());
@@ -171,7 +173,7 @@ impl Aligner<'_> {
                 synonyms.add_matches(test, reference, &mut stage);
             }
             if let Some(paraphrases) = self.paraphrases {
-                paraphrases(test, reference, &mut stage);
+                paraphrases.add_matches(test, reference, &mut stage);
             }
         }
         let best = resolve(&stage, initial_path(&stage, test.len(), reference.len()));

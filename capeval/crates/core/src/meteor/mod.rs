@@ -6,6 +6,7 @@
 
 pub mod align;
 pub mod normalise;
+pub mod paraphrase;
 pub mod score;
 pub mod stem;
 pub mod synonym;
@@ -14,6 +15,7 @@ use rustc_hash::FxHashSet;
 
 use align::Aligner;
 use normalise::Normaliser;
+use paraphrase::Paraphrases;
 use score::Stats;
 use stem::EnglishStemmer;
 use synonym::Synonyms;
@@ -24,6 +26,7 @@ pub struct Meteor {
     function_words: FxHashSet<String>,
     stemmer: EnglishStemmer,
     synonyms: Option<Synonyms>,
+    paraphrases: Option<Paraphrases>,
 }
 
 /// Java's StringTokenizer delimiters.
@@ -40,12 +43,19 @@ impl Meteor {
             function_words: function_words.lines().map(str::to_string).collect(),
             stemmer: EnglishStemmer::new(),
             synonyms: None,
+            paraphrases: None,
         }
     }
 
     /// Switch the synonym matcher on with these WordNet files.
     pub fn with_synonyms(mut self, synonyms: Synonyms) -> Self {
         self.synonyms = Some(synonyms);
+        self
+    }
+
+    /// Switch the paraphrase matcher on with this table.
+    pub fn with_paraphrases(mut self, paraphrases: Paraphrases) -> Self {
+        self.paraphrases = Some(paraphrases);
         self
     }
 
@@ -60,7 +70,8 @@ impl Meteor {
         let hyp = self.prepare(hypothesis);
         let hyp_words = words(&hyp);
         let aligner = Aligner { function_words: &self.function_words, stemmer: &self.stemmer,
-                                synonyms: self.synonyms.as_ref(), paraphrases: None };
+                                synonyms: self.synonyms.as_ref(),
+                                paraphrases: self.paraphrases.as_ref() };
         let mut best: Option<(f64, Stats)> = None;
         for reference in references {
             let r = self.prepare(reference);

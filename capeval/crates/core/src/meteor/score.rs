@@ -60,6 +60,20 @@ impl Stats {
         v
     }
 
+    /// From the jar's 23 numbers (see `to_vec`).
+    pub fn from_slice(v: &[f64]) -> Option<Self> {
+        if v.len() != 23 {
+            return None;
+        }
+        let mut stage = [[0.0; 4]; MODULES];
+        for (m, s) in stage.iter_mut().enumerate() {
+            s.copy_from_slice(&v[4 + 4 * m..8 + 4 * m]);
+        }
+        Some(Stats { test_length: v[0], reference_length: v[1], test_function_words: v[2],
+                     reference_function_words: v[3], stage, chunks: v[20],
+                     test_matches: v[21], reference_matches: v[22] })
+    }
+
     pub fn add(&mut self, other: &Stats) {
         self.test_length += other.test_length;
         self.reference_length += other.reference_length;
