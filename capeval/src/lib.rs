@@ -78,11 +78,22 @@ fn meteor_segment_stats(py: Python<'_>, hypotheses: Vec<String>, references: Vec
     }))
 }
 
-/// The METEOR score of statistics (one segment's 23 numbers, or their sum).
+/// The METEOR score of one segment's statistics (23 numbers).
 #[pyfunction]
 fn meteor_score(stats: Vec<f64>) -> PyResult<f64> {
     Stats::from_slice(&stats).map(|s| s.score())
         .ok_or_else(|| PyValueError::new_err("METEOR statistics are 23 numbers"))
+}
+
+/// The corpus METEOR of segments' statistics (summed as the jar sums them).
+#[pyfunction]
+fn meteor_corpus_score(stats: Vec<Vec<f64>>) -> PyResult<f64> {
+    let mut total = Stats::default();
+    for s in &stats {
+        total.add(&Stats::from_slice(s)
+            .ok_or_else(|| PyValueError::new_err("METEOR statistics are 23 numbers"))?);
+    }
+    Ok(total.score())
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict>> {
@@ -268,6 +279,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(meteor_normalise, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_segment_stats, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_score, m)?)?;
+    m.add_function(wrap_pyfunction!(meteor_corpus_score, m)?)?;
     m.add_class::<CiderDCorpus>()?;
     m.add("CIDER_SIGMA", SIGMA)?;
     Ok(())

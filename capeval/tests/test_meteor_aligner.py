@@ -126,3 +126,34 @@ def test_all_modules_statistics_equal_the_jars(java_available, fakecap):
                                       paraphrases=_paraphrases())
     wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
+
+
+def _official_meteor(hyps, refs):
+    """pycocoevalcap's own Meteor (the jar through its wrapper) on the same tokens."""
+    from pycocoevalcap.meteor.meteor import Meteor
+
+    ids = list(range(len(hyps)))
+    return Meteor().compute_score({i: refs[i] for i in ids}, {i: [hyps[i]] for i in ids})
+
+
+def _ours(hyps, refs):
+    stats = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms(),
+                                       paraphrases=_paraphrases())
+    return _core.meteor_corpus_score(stats), [_core.meteor_score(s) for s in stats]
+
+
+def test_fakecap_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, fakecap):
+    hyps, refs = fakecap
+    official, official_per_image = _official_meteor(hyps, refs)
+    ours, per_image = _ours(hyps, refs)
+    assert ours == official == pytest.approx(0.19525467177780284, abs=1e-15)
+    assert per_image == pytest.approx(official_per_image, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_heldout_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, heldout):
+    hyps, refs = heldout
+    official, official_per_image = _official_meteor(hyps, refs)
+    ours, per_image = _ours(hyps, refs)
+    assert ours == official  # 0.2433343519257528: perfect segments add no chunk
+    assert per_image == pytest.approx(official_per_image, abs=1e-12)

@@ -20,7 +20,10 @@ def meteor_segment_stats(hypotheses: list[str], references: list[list[str]], pre
     """METEOR's 23 statistics of each hypothesis against its best reference."""
 
 def meteor_score(stats: list[float]) -> float:
-    """The METEOR score of 23 statistics (a segment's, or their sum over a corpus)."""
+    """The METEOR score of one segment's 23 statistics."""
+
+def meteor_corpus_score(stats: list[list[float]]) -> float:
+    """The corpus METEOR of segments' statistics, summed as the jar sums them."""
 
 def evaluate(
     references: list[list[str]],

@@ -84,9 +84,20 @@ impl Stats {
                 *x += y;
             }
         }
-        self.chunks += other.chunks;
+        // The jar adds no chunk for a segment that matches its reference perfectly (the
+        // same case in which `score` sets the fragmentation to zero).
+        if !other.is_perfect() {
+            self.chunks += other.chunks;
+        }
         self.test_matches += other.test_matches;
         self.reference_matches += other.reference_matches;
+    }
+
+    /// Every word of both sentences matched, in one chunk.
+    fn is_perfect(&self) -> bool {
+        self.test_matches == self.test_length
+            && self.reference_matches == self.reference_length
+            && self.chunks == 1.0
     }
 
     /// The METEOR score of these statistics (the jar's `computeMetrics`, same order of
@@ -114,10 +125,7 @@ impl Stats {
         let precision = test_weighted / test_weighted_length;
         let recall = reference_weighted / reference_weighted_length;
         let f_mean = 1.0 / (((1.0 - ALPHA) / precision) + (ALPHA / recall));
-        let frag = if self.test_matches == self.test_length
-            && self.reference_matches == self.reference_length
-            && self.chunks == 1.0
-        {
+        let frag = if self.is_perfect() {
             0.0
         } else {
             self.chunks / ((self.test_matches + self.reference_matches) / 2.0)
@@ -149,6 +157,20 @@ mod tests {
         let f = 1.0 / ((1.0 - ALPHA) / p + ALPHA / r);
         let expected = f * (1.0 - 0.6 * 0.4f64.powf(0.2));
         assert!((s.score() - expected).abs() < 1e-15, "{} vs {expected}", s.score());
+    }
+
+    #[test]
+    fn perfect_segments_add_no_chunk_to_a_corpus() {
+        let mut perfect = Stats { test_length: 3.0, reference_length: 3.0, chunks: 1.0,
+                                  test_matches: 3.0, reference_matches: 3.0, ..Stats::default() };
+        perfect.stage[0] = [3.0, 3.0, 0.0, 0.0];
+        let mut other = perfect;
+        other.chunks = 2.0;
+        let mut corpus = Stats::default();
+        corpus.add(&perfect);
+        corpus.add(&other);
+        assert_eq!(corpus.chunks, 2.0);
+        assert_eq!(corpus.test_matches, 6.0);
     }
 
     #[test]
