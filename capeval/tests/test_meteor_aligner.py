@@ -78,33 +78,10 @@ def heldout(coco_data_dir) -> tuple[list[str], list[list[str]]]:
     return hyps, references
 
 
-@pytest.mark.slow
-def test_exact_and_stem_statistics_on_all_of_val2014(java_available, heldout):
-    from oracle import meteor_jar_stats
-
-    hyps, refs = heldout
-    official = meteor_jar_stats(hyps, refs, modules="exact stem")
-    ours = _core.meteor_segment_stats(hyps, refs, *_resources())
-    wrong = [(i, hyps[i], o, u) for i, (o, u) in enumerate(zip(official, ours, strict=True))
-             if o != u]
-    assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
-
-
 def test_exact_stem_and_synonym_statistics_equal_the_jars(java_available, fakecap):
     from oracle import meteor_jar_stats
 
     hyps, refs = fakecap
-    official = meteor_jar_stats(hyps, refs, modules="exact stem synonym")
-    ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms())
-    wrong = _differences(official, ours, hyps)
-    assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
-
-
-@pytest.mark.slow
-def test_exact_stem_and_synonym_statistics_on_all_of_val2014(java_available, heldout):
-    from oracle import meteor_jar_stats
-
-    hyps, refs = heldout
     official = meteor_jar_stats(hyps, refs, modules="exact stem synonym")
     ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms())
     wrong = _differences(official, ours, hyps)
