@@ -31,22 +31,36 @@ def _differences(official, ours, hyps):
             if o != u]
 
 
-@pytest.fixture(scope="module")
-def fakecap(coco_data_dir) -> tuple[list[str], list[list[str]]]:
-    """The fakecap sample (1,000 images) and its references, PTB-tokenized."""
-    refs = json.loads((coco_data_dir / "captions_val2014.json").read_text("utf-8"))
-    results = json.loads((coco_data_dir / "results_val2014_fakecap1000.json").read_text())
+def _tokenized(refs_file, results_file) -> tuple[list[str], list[list[str]]]:
+    """Hypotheses and references PTB-tokenized as pycocoevalcap passes them to METEOR,
+    images in the order of the reference file (as pycocotools' loadRes keeps them)."""
+    refs = json.loads(refs_file.read_text("utf-8"))
+    results = {r["image_id"]: r["caption"] for r in json.loads(results_file.read_text())}
     by_image: dict[int, list[str]] = {}
     for a in refs["annotations"]:
         by_image.setdefault(a["image_id"], []).append(a["caption"])
-    ids = [r["image_id"] for r in results]
-    hyps = _core.tokenize([r["caption"] for r in results])
+    ids = [img["id"] for img in refs["images"] if img["id"] in results]
+    hyps = _core.tokenize([results[i] for i in ids])
     flat = _core.tokenize([c for i in ids for c in by_image[i]])
     references, k = [], 0
     for i in ids:
         references.append(flat[k:k + len(by_image[i])])
         k += len(by_image[i])
     return hyps, references
+
+
+@pytest.fixture(scope="module")
+def fakecap(coco_data_dir) -> tuple[list[str], list[list[str]]]:
+    """The fakecap sample (1,000 images) and its references."""
+    return _tokenized(coco_data_dir / "captions_val2014.json",
+                      coco_data_dir / "results_val2014_fakecap1000.json")
+
+
+@pytest.fixture(scope="module")
+def heldout(coco_data_dir) -> tuple[list[str], list[list[str]]]:
+    """The held-out human captions of val2014 (40,504 images) and the other 4 references."""
+    return _tokenized(coco_data_dir / "captions_val2014_refs4.json",
+                      coco_data_dir / "results_val2014_heldout_human.json")
 
 
 def test_exact_and_stem_statistics_equal_the_jars(java_available, fakecap):
@@ -55,27 +69,8 @@ def test_exact_and_stem_statistics_equal_the_jars(java_available, fakecap):
     hyps, refs = fakecap
     official = meteor_jar_stats(hyps, refs, modules="exact stem")
     ours = _core.meteor_segment_stats(hyps, refs, *_resources())
-    wrong = [(i, hyps[i], o, u) for i, (o, u) in enumerate(zip(official, ours, strict=True))
-             if o != u]
+    wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
-
-
-@pytest.fixture(scope="module")
-def heldout(coco_data_dir) -> tuple[list[str], list[list[str]]]:
-    """The held-out human captions of val2014 (40,504 images) and the other 4 references."""
-    refs = json.loads((coco_data_dir / "captions_val2014_refs4.json").read_text("utf-8"))
-    results = json.loads((coco_data_dir / "results_val2014_heldout_human.json").read_text())
-    by_image: dict[int, list[str]] = {}
-    for a in refs["annotations"]:
-        by_image.setdefault(a["image_id"], []).append(a["caption"])
-    ids = [r["image_id"] for r in results]
-    hyps = _core.tokenize([r["caption"] for r in results])
-    flat = _core.tokenize([c for i in ids for c in by_image[i]])
-    references, k = [], 0
-    for i in ids:
-        references.append(flat[k:k + len(by_image[i])])
-        k += len(by_image[i])
-    return hyps, references
 
 
 def test_exact_stem_and_synonym_statistics_equal_the_jars(java_available, fakecap):
