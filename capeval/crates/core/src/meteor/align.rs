@@ -328,6 +328,50 @@ fn count_chunks(matches: &[Option<Match>]) -> usize {
 mod tests {
     use super::*;
 
+    fn align(test: &str, reference: &str) -> Alignment {
+        let function_words: FxHashSet<String> =
+            ["a", "the", "on", "of"].iter().map(|w| w.to_string()).collect();
+        let stemmer = EnglishStemmer::new();
+        let aligner = Aligner { function_words: &function_words, stemmer: &stemmer,
+                                synonyms: None, paraphrases: None };
+        let t: Vec<&str> = test.split(' ').collect();
+        let r: Vec<&str> = reference.split(' ').collect();
+        aligner.align(&t, &r)
+    }
+
+    #[test]
+    fn identical_sentences_are_one_chunk_of_exact_matches() {
+        let a = align("a dog on the grass", "a dog on the grass");
+        assert_eq!(a.chunks, 1);
+        assert_eq!(a.test_content[EXACT], 2);
+        assert_eq!(a.test_function[EXACT], 3);
+        assert_eq!((a.test_function_words, a.reference_function_words), (3, 3));
+    }
+
+    #[test]
+    fn chunks_break_at_gaps_and_reorderings() {
+        // "dog runs" and "grass" are matched in two runs: 2 chunks.
+        let a = align("dog runs on grass", "dog runs in the grass");
+        assert_eq!(a.chunks, 2);
+        assert_eq!(a.matches.len(), 3);
+        // Swapped halves: each half is contiguous in both sentences, in the other order.
+        let b = align("black cat white dog", "white dog black cat");
+        assert_eq!(b.chunks, 2);
+        assert_eq!(b.matches.len(), 4);
+    }
+
+    #[test]
+    fn stems_match_different_forms_but_exact_wins_for_equal_words() {
+        let a = align("dogs running", "dog runs");
+        assert_eq!(a.test_content[STEM], 2);
+        assert_eq!(a.test_content[EXACT], 0);
+        assert_eq!(a.chunks, 1);
+        let b = align("dogs dog", "dog");
+        // "dog" = "dog" exactly; the search prefers it (weight 1) over dogs~dog (0.5).
+        assert_eq!(b.matches, vec![Match { start: 0, length: 1, match_start: 1,
+                                           match_length: 1, module: EXACT }]);
+    }
+
     #[test]
     fn java_hash_codes() {
         assert_eq!(java_hash(""), 0);
