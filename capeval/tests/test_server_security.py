@@ -37,10 +37,14 @@ def _upload(client, token, name, data, **form):
 
 
 def _private_per_image_values() -> set[str]:
+    """The first 12 characters of each private per-image score that could only come from
+    a leak: long enough not to turn up by chance in a timestamp or an id (a short value
+    like 0.6 would), and not equal to a corpus score, which the team may see."""
     report = capeval.evaluate(PRIVATE_REFS, {r["image_id"]: r["caption"]
                                              for r in PRIVATE_RESULTS})
-    return {repr(v)[:12] for scores in report.per_image.values() for v in scores.values()
-            if v not in (0.0, 1.0)}
+    corpus = {repr(v)[:12] for v in report.scores.values()}
+    values = {repr(v)[:12] for scores in report.per_image.values() for v in scores.values()}
+    return {v for v in values if len(v) == 12} - corpus
 
 
 def _fill(path: str, values: dict[str, str]) -> str:
