@@ -94,9 +94,10 @@ def per_image_scores(sub: Submission, reference_set: str | None) -> tuple[str, l
 
 
 def submit_and_enqueue(request: Request, session: Session, principal: Principal,
-                       challenge: Challenge, filename: str, data: bytes, **fields) -> list[int]:
+                       challenge: Challenge, filename: str, data: bytes,
+                       **fields) -> list[Submission]:
     """Receive an upload for the caller's team, commit, enqueue the scoring jobs; returns
-    the new submission ids. Raises `SubmissionRefused` (nothing stored)."""
+    the new submissions. Raises `SubmissionRefused` (nothing stored)."""
     state = request.app.state
     team = session.get(Team, principal.team_id)
     try:
@@ -111,4 +112,4 @@ def submit_and_enqueue(request: Request, session: Session, principal: Principal,
         state.queue.enqueue(submission_id)
     log.info("received submissions %s", ids,
              extra={"team": team.name, "challenge": challenge.slug, "submissions": ids})
-    return ids
+    return subs

@@ -7,6 +7,7 @@ reference set of the split (c5, c40, ...), ranked by one metric.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from datetime import datetime
 
@@ -73,9 +74,13 @@ def unpublish(session: Session, submission: Submission) -> bool:
     return True
 
 
-def published_submission_ids(session: Session, team_id: int) -> set[int]:
+def published_among(session: Session, submission_ids: Iterable[int]) -> set[int]:
+    """Which of these submissions are on a leaderboard (one query for all of them)."""
+    ids = list(submission_ids)
+    if not ids:
+        return set()
     return set(session.scalars(select(Publication.submission_id)
-                               .where(Publication.team_id == team_id)))
+                               .where(Publication.submission_id.in_(ids))))
 
 
 def leaderboard(session: Session, split: Split, reference_set: ReferenceSet,

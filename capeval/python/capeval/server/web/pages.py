@@ -35,7 +35,7 @@ from capeval.server.services.leaderboards import (
     NotPublishable,
     leaderboard,
     publish,
-    published_submission_ids,
+    published_among,
     unpublish,
 )
 from capeval.server.services.submissions import SubmissionRefused
@@ -178,8 +178,7 @@ def submissions_page(request: Request, session: SessionDep):
     if principal.role is None:
         return _signin_redirect(request)
     subs = crud.team_submissions(session, principal)
-    published = (set() if principal.is_admin
-                 else published_submission_ids(session, principal.team_id))
+    published = set() if principal.is_admin else published_among(session, (s.id for s in subs))
     return _render(request, "submissions.html", principal, submissions=subs,
                    published=published)
 
@@ -189,11 +188,16 @@ def submission_page(submission_id: int, request: Request, session: SessionDep):
     principal = _principal(request, session)
     if principal.role is None:
         return _signin_redirect(request)
-    sub = crud.submission_or_404(session, principal, submission_id)
-    return _render(request, "submission.html", principal, sub=sub,
+    return _submission(request, session, principal,
+                       crud.submission_or_404(session, principal, submission_id))
+
+
+def _submission(request: Request, session, principal: Principal, sub, status_code: int = 200,
+                problems: list[str] = ()) -> HTMLResponse:
+    return _render(request, "submission.html", principal, status_code=status_code, sub=sub,
                    scores=sorted(sub.scores, key=lambda s: s.reference_set_id),
-                   published=sub.id in published_submission_ids(session, sub.team_id),
-                   problems=[])
+                   published=bool(published_among(session, [sub.id])),
+                   problems=list(problems))
 
 
 @router.post("/submissions/{submission_id}/publish")
@@ -217,10 +221,8 @@ def publish_form(submission_id: int, request: Request, session: SessionDep,
     except (SubmissionRefused, NotPublishable) as error:
         session.rollback()
         problems = getattr(error, "problems", [str(error)])
-        return _render(request, "submission.html", principal, status_code=422, sub=sub,
-                       scores=sorted(sub.scores, key=lambda s: s.reference_set_id),
-                       published=sub.id in published_submission_ids(session, sub.team_id),
-                       problems=problems)
+        return _submission(request, session, principal, sub, status_code=422,
+                           problems=problems)
     return RedirectResponse(f"/submissions/{sub.id}", status_code=303)
 
 

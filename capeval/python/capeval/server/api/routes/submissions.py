@@ -16,7 +16,7 @@ from capeval.server.api.schemas import DescriptionIn, SubmissionOut, Submissions
 from capeval.server.services.leaderboards import (
     NotPublishable,
     publish,
-    published_submission_ids,
+    published_among,
     unpublish,
 )
 from capeval.server.services.uploads import check_description
@@ -31,7 +31,12 @@ REFUSALS = {
 
 
 def _out(session, sub) -> SubmissionOut:
-    return SubmissionOut.of(sub, sub.id in published_submission_ids(session, sub.team_id))
+    return _many(session, [sub])[0]
+
+
+def _many(session, subs) -> list[SubmissionOut]:
+    published = published_among(session, (s.id for s in subs))
+    return [SubmissionOut.of(s, s.id in published) for s in subs]
 
 
 @router.post("/challenges/{slug}/submissions", status_code=201, response_model=SubmissionsOut,
@@ -50,11 +55,10 @@ def upload(request: Request, slug: str, session: SessionDep, principal: TeamDep,
     # database work must not block the event loop that serves the other requests.
     challenge = crud.challenge_or_404(session, slug)
     data = file.file.read(request.app.state.settings.max_upload_bytes + 1)
-    ids = crud.submit_and_enqueue(request, session, principal, challenge, file.filename, data,
-                                  split=split or None, method_name=method_name,
-                                  description=description, paper_url=paper_url or None)
-    return SubmissionsOut(submissions=[_out(session, crud.submission_or_404(session, principal, i))
-                                       for i in ids])
+    subs = crud.submit_and_enqueue(request, session, principal, challenge, file.filename,
+                                   data, split=split or None, method_name=method_name,
+                                   description=description, paper_url=paper_url or None)
+    return SubmissionsOut(submissions=_many(session, subs))
 
 
 @router.get("/submissions", response_model=SubmissionsOut)
@@ -62,7 +66,7 @@ def list_submissions(session: SessionDep, principal: SignedInDep,
                      challenge: str | None = None) -> SubmissionsOut:
     """The team's submissions, newest first (an admin sees every team's)."""
     subs = crud.team_submissions(session, principal, challenge)
-    return SubmissionsOut(submissions=[_out(session, s) for s in subs])
+    return SubmissionsOut(submissions=_many(session, subs))
 
 
 @router.get("/submissions/{submission_id}", response_model=SubmissionOut)
