@@ -170,14 +170,19 @@ def meteor_jar_lines(mode: str, lines: list[str]) -> list[str]:
     return answers
 
 
-def meteor_wordnet_vocabulary() -> list[str]:
-    """Every word of the WordNet files inside the jar: the synonym sets' words and both
-    columns of the morphological exceptions."""
+def meteor_jar_text(name: str) -> str:
+    """A resource file inside the jar, e.g. "function/english.words"."""
     import zipfile
 
     with zipfile.ZipFile(METEOR_JAR) as jar:
-        synsets = jar.read("synonym/english.synsets").decode("utf-8").split("\n")
-        exceptions = jar.read("synonym/english.exceptions").decode("utf-8").split("\n")
+        return jar.read(name).decode("utf-8")
+
+
+def meteor_wordnet_vocabulary() -> list[str]:
+    """Every word of the WordNet files inside the jar: the synonym sets' words and both
+    columns of the morphological exceptions."""
+    synsets = meteor_jar_text("synonym/english.synsets").split("\n")
+    exceptions = meteor_jar_text("synonym/english.exceptions").split("\n")
     words = set(synsets[0::2]) | set(exceptions)
     words.discard("")
     return sorted(words)

@@ -4,7 +4,6 @@ COCO captions tokenized as pycocoevalcap passes them to METEOR."""
 from __future__ import annotations
 
 import json
-import zipfile
 
 import pytest
 
@@ -12,10 +11,9 @@ from capeval import _core
 
 
 def _jar_text(name: str) -> str:
-    from oracle import METEOR_JAR
+    from oracle import meteor_jar_text
 
-    with zipfile.ZipFile(METEOR_JAR) as jar:
-        return jar.read(name).decode("utf-8")
+    return meteor_jar_text(name)
 
 
 def _resources() -> tuple[str, str]:

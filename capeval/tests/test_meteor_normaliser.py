@@ -5,7 +5,6 @@ and raw (punctuation, capitals, odd characters)."""
 from __future__ import annotations
 
 import json
-import zipfile
 
 import pytest
 
@@ -13,10 +12,9 @@ from capeval import _core
 
 
 def _prefixes() -> str:
-    from oracle import METEOR_JAR
+    from oracle import meteor_jar_text
 
-    with zipfile.ZipFile(METEOR_JAR) as jar:
-        return jar.read("nonbreaking/english.prefixes").decode("utf-8")
+    return meteor_jar_text("nonbreaking/english.prefixes")
 
 
 def _compare(lines: list[str]) -> None:

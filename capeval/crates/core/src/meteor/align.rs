@@ -158,7 +158,7 @@ pub struct Aligner<'a> {
 }
 
 impl Aligner<'_> {
-    /// Align `test` (the hypothesis words) with `reference`.
+    /// Align `test` (the hypothesis words) with `reference`, both lower case.
     pub fn align(&self, test: &[&str], reference: &[&str]) -> Alignment {
         let mut stage = Stage::for_words(test, reference);
         // Identical sentences need exact matches only (avoids beam search errors).
@@ -208,9 +208,9 @@ impl Aligner<'_> {
     }
 
     fn is_function_word(&self, word: &str) -> bool {
-        // The jar lower-cases before the look-up; our words are lower case already
-        // unless a caller passes them raw.
-        self.function_words.contains(word) || self.function_words.contains(&word.to_lowercase())
+        // The jar lower-cases before the look-up; `Meteor::prepare` has lower-cased the
+        // words already, so one look-up without a new string per word does.
+        self.function_words.contains(word)
     }
 }
 
