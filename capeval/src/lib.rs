@@ -8,17 +8,16 @@ use capeval_core::cider::{CiderD, SIGMA};
 use capeval_core::corpus::Vocab;
 use capeval_core::evaluate::{self as core, Metrics};
 use capeval_core::meteor::normalise::Normaliser;
-use capeval_core::meteor::Meteor;
 use capeval_core::meteor::score::Stats;
-use capeval_core::meteor::paraphrase::Paraphrases;
-use capeval_core::meteor::synonym::Synonyms;
 use capeval_core::meteor::stem::EnglishStemmer;
+use capeval_core::meteor::{self, Meteor, Modules, ResourceTexts};
 use capeval_core::ptb;
 use pyo3::exceptions::{PyKeyError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use pyo3::types::PyDict;
 use rustc_hash::FxHashMap;
+use std::path::PathBuf;
 
 // The core allocates many small vectors per caption from several threads at once.
 #[global_allocator]
@@ -48,34 +47,59 @@ fn meteor_normalise(py: Python<'_>, lines: Vec<String>, prefixes: &str) -> Vec<S
     py.detach(|| lines.par_iter().map(|l| normaliser.normalise(l)).collect())
 }
 
-/// METEOR statistics (the jar's 23 numbers) of each hypothesis against its references.
-/// `synonyms`: (english.synsets, english.exceptions) to switch the synonym matcher on.
+/// Compile METEOR's resources (the jar's texts and the paraphrase table at
+/// `paraphrases`, gzip-compressed) into a cache file at `out`.
 #[pyfunction]
-/// `paraphrases`: the path of paraphrase-en.gz to switch the paraphrase matcher on.
-#[pyo3(signature = (hypotheses, references, prefixes, function_words, synonyms=None,
-                    paraphrases=None))]
-#[allow(clippy::too_many_arguments)]
-fn meteor_segment_stats(py: Python<'_>, hypotheses: Vec<String>, references: Vec<Vec<String>>,
-                        prefixes: &str, function_words: &str,
-                        synonyms: Option<(String, String)>,
-                        paraphrases: Option<std::path::PathBuf>) -> PyResult<Vec<Vec<f64>>> {
-    if hypotheses.len() != references.len() {
-        return Err(PyValueError::new_err("one list of references per hypothesis"));
+#[pyo3(signature = (prefixes, function_words, synsets, exceptions, paraphrases, out))]
+fn meteor_build_cache(py: Python<'_>, prefixes: &str, function_words: &str, synsets: &str,
+                      exceptions: &str, paraphrases: PathBuf, out: PathBuf) -> PyResult<()> {
+    let texts = ResourceTexts { prefixes, function_words, synsets, exceptions };
+    py.detach(|| {
+        let file = std::fs::File::open(&paraphrases)
+            .map_err(|e| format!("{}: {e}", paraphrases.display()))?;
+        let bytes = meteor::build(&texts, file)?;
+        std::fs::write(&out, bytes).map_err(|e| format!("{}: {e}", out.display()))
+    }).map_err(PyValueError::new_err)
+}
+
+/// METEOR with its resources memory-mapped from a cache file.
+#[pyclass(frozen, module = "capeval._core")]
+struct MeteorScorer {
+    meteor: Meteor,
+}
+
+#[pymethods]
+impl MeteorScorer {
+    #[new]
+    fn new(py: Python<'_>, cache: PathBuf) -> PyResult<Self> {
+        let meteor = py.detach(|| Meteor::open(&cache)).map_err(PyValueError::new_err)?;
+        Ok(MeteorScorer { meteor })
     }
-    let mut meteor = Meteor::new(prefixes, function_words);
-    if let Some((synsets, exceptions)) = synonyms {
-        let table = Synonyms::new(&synsets, &exceptions).map_err(PyValueError::new_err)?;
-        meteor = meteor.with_synonyms(table);
+
+    /// Number of phrase pairs in the paraphrase table.
+    #[getter]
+    fn paraphrase_pairs(&self) -> usize {
+        self.meteor.paraphrase_pairs()
     }
-    if let Some(path) = paraphrases {
-        let table = py.detach(|| std::fs::File::open(&path).and_then(Paraphrases::from_gzip))
-            .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;
-        meteor = meteor.with_paraphrases(table);
+
+    /// Each line as the aligner sees it (normalised, lower-cased).
+    fn prepare(&self, py: Python<'_>, lines: Vec<String>) -> Vec<String> {
+        py.detach(|| lines.par_iter().map(|l| self.meteor.prepare(l)).collect())
     }
-    Ok(py.detach(|| {
-        hypotheses.par_iter().zip(&references)
-            .map(|(h, r)| meteor.segment(h, r).to_vec()).collect()
-    }))
+
+    /// METEOR statistics (the jar's 23 numbers) of each hypothesis against its best
+    /// reference; `synonym` / `paraphrase` switch those matchers off for tests.
+    #[pyo3(signature = (hypotheses, references, synonym=true, paraphrase=true))]
+    fn segment_stats(&self, py: Python<'_>, hypotheses: Vec<String>,
+                     references: Vec<Vec<String>>, synonym: bool,
+                     paraphrase: bool) -> PyResult<Vec<Vec<f64>>> {
+        check_pairs(&references, &hypotheses)?;
+        let modules = Modules { synonym, paraphrase };
+        Ok(py.detach(|| {
+            self.meteor.segments(&hypotheses, &references, modules)
+                .iter().map(Stats::to_vec).collect()
+        }))
+    }
 }
 
 /// The METEOR score of one segment's statistics (23 numbers).
@@ -105,16 +129,8 @@ fn stats_dict<'py>(py: Python<'py>, s: &BleuStats) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
-/// Score `hypotheses[i]` against `references[i]`; returns a dict keyed by metric.
-#[pyfunction]
-#[pyo3(signature = (references, hypotheses, metrics, tokenize=true))]
-fn evaluate<'py>(
-    py: Python<'py>,
-    references: Vec<Vec<String>>,
-    hypotheses: Vec<String>,
-    metrics: Vec<String>,
-    tokenize: bool,
-) -> PyResult<Bound<'py, PyDict>> {
+/// One list of references, not empty, per hypothesis.
+fn check_pairs(references: &[Vec<String>], hypotheses: &[String]) -> PyResult<()> {
     if references.len() != hypotheses.len() {
         return Err(PyValueError::new_err(format!(
             "{} reference lists but {} hypotheses: need one hypothesis per image",
@@ -127,15 +143,37 @@ fn evaluate<'py>(
             "image at position {i} has no references"
         )));
     }
+    Ok(())
+}
+
+/// Score `hypotheses[i]` against `references[i]`; returns a dict keyed by metric.
+/// `meteor`: the scorer the "meteor" metric runs with.
+#[pyfunction]
+#[pyo3(signature = (references, hypotheses, metrics, tokenize=true, meteor=None))]
+fn evaluate<'py>(
+    py: Python<'py>,
+    references: Vec<Vec<String>>,
+    hypotheses: Vec<String>,
+    metrics: Vec<String>,
+    tokenize: bool,
+    meteor: Option<&MeteorScorer>,
+) -> PyResult<Bound<'py, PyDict>> {
+    check_pairs(&references, &hypotheses)?;
     let mut wanted = Metrics::default();
     for m in &metrics {
         match m.as_str() {
             "bleu" => wanted.bleu = true,
             "rouge_l" => wanted.rouge_l = true,
             "cider_d" => wanted.cider_d = true,
+            "meteor" => {
+                let scorer = meteor.ok_or_else(|| {
+                    PyValueError::new_err("the meteor metric needs a MeteorScorer (meteor=...)")
+                })?;
+                wanted.meteor = Some(&scorer.meteor);
+            }
             other => {
                 return Err(PyValueError::new_err(format!(
-                    "unknown metric {other:?}; the core computes bleu, rouge_l, cider_d"
+                    "unknown metric {other:?}; the core computes bleu, meteor, rouge_l, cider_d"
                 )))
             }
         }
@@ -163,6 +201,12 @@ fn evaluate<'py>(
         stats.set_item("correct", by_order(|s| s.correct))?;
         d.set_item("per_image_stats", stats)?;
         out.set_item("bleu", d)?;
+    }
+    if let Some(m) = result.meteor {
+        let d = PyDict::new(py);
+        d.set_item("corpus", m.corpus)?;
+        d.set_item("per_image", m.per_image)?;
+        out.set_item("meteor", d)?;
     }
     for (key, score) in [("rouge_l", result.rouge_l), ("cider_d", result.cider_d)] {
         if let Some(s) = score {
@@ -277,10 +321,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_stem, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_normalise, m)?)?;
-    m.add_function(wrap_pyfunction!(meteor_segment_stats, m)?)?;
+    m.add_function(wrap_pyfunction!(meteor_build_cache, m)?)?;
+    m.add_class::<MeteorScorer>()?;
     m.add_function(wrap_pyfunction!(meteor_score, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_corpus_score, m)?)?;
     m.add_class::<CiderDCorpus>()?;
     m.add("CIDER_SIGMA", SIGMA)?;
+    m.add("METEOR_CACHE_FORMAT", meteor::tables::FORMAT_VERSION)?;
     Ok(())
 }

@@ -20,6 +20,10 @@ DEFAULT_COCO_DATA = REPO_ROOT.parent / "shared" / "data" / "coco-val2014"
 DEFAULT_OFFICIAL_OUTPUTS = REPO_ROOT.parent / "shared" / "reference" / "official-outputs"
 
 
+# METEOR's compiled resources: kept between local runs, away from the user's cache.
+os.environ.setdefault("CAPEVAL_CACHE_DIR", str(REPO_ROOT / ".pytest_cache" / "capeval-cache"))
+
+
 def _missing(reason: str):
     """Skip locally; fail loudly under CI, where every differential test must run."""
     if os.environ.get("CI"):
@@ -53,6 +57,18 @@ def java_available() -> bool:
     if importlib.util.find_spec("pycocoevalcap") is None:
         _missing("pycocoevalcap is not installed: the official tokenizer is missing")
     return True
+
+
+@pytest.fixture(scope="session")
+def meteor():
+    """`capeval.Meteor` over the installed pycocoevalcap's resources (skips, or fails
+    under CI, without them)."""
+    import capeval
+
+    try:
+        return capeval.Meteor()
+    except capeval.MeteorResourcesError as error:
+        _missing(str(error))
 
 
 @pytest.fixture(scope="session")

@@ -10,20 +10,6 @@ import pytest
 from capeval import _core
 
 
-def _jar_text(name: str) -> str:
-    from oracle import meteor_jar_text
-
-    return meteor_jar_text(name)
-
-
-def _resources() -> tuple[str, str]:
-    return _jar_text("nonbreaking/english.prefixes"), _jar_text("function/english.words")
-
-
-def _synonyms() -> tuple[str, str]:
-    return _jar_text("synonym/english.synsets"), _jar_text("synonym/english.exceptions")
-
-
 def _differences(official, ours, hyps):
     return [(i, hyps[i], o, u) for i, (o, u) in enumerate(zip(official, ours, strict=True))
             if o != u]
@@ -61,39 +47,32 @@ def heldout(coco_data_dir) -> tuple[list[str], list[list[str]]]:
                       coco_data_dir / "results_val2014_heldout_human.json")
 
 
-def test_exact_and_stem_statistics_equal_the_jars(java_available, fakecap):
+def test_exact_and_stem_statistics_equal_the_jars(java_available, meteor, fakecap):
     from oracle import meteor_jar_stats
 
     hyps, refs = fakecap
     official = meteor_jar_stats(hyps, refs, modules="exact stem")
-    ours = _core.meteor_segment_stats(hyps, refs, *_resources())
+    ours = meteor._scorer.segment_stats(hyps, refs, synonym=False, paraphrase=False)
     wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
 
 
-def test_exact_stem_and_synonym_statistics_equal_the_jars(java_available, fakecap):
+def test_exact_stem_and_synonym_statistics_equal_the_jars(java_available, meteor, fakecap):
     from oracle import meteor_jar_stats
 
     hyps, refs = fakecap
     official = meteor_jar_stats(hyps, refs, modules="exact stem synonym")
-    ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms())
+    ours = meteor._scorer.segment_stats(hyps, refs, synonym=True, paraphrase=False)
     wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
 
 
-def _paraphrases() -> str:
-    from oracle import METEOR_JAR
-
-    return str(METEOR_JAR.parent / "data" / "paraphrase-en.gz")
-
-
-def test_all_modules_statistics_equal_the_jars(java_available, fakecap):
+def test_all_modules_statistics_equal_the_jars(java_available, meteor, fakecap):
     from oracle import meteor_jar_stats
 
     hyps, refs = fakecap
     official = meteor_jar_stats(hyps, refs)
-    ours = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms(),
-                                      paraphrases=_paraphrases())
+    ours = meteor.segment_statistics(refs, hyps)
     wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
 
@@ -106,24 +85,26 @@ def _official_meteor(hyps, refs):
     return Meteor().compute_score({i: refs[i] for i in ids}, {i: [hyps[i]] for i in ids})
 
 
-def _ours(hyps, refs):
-    stats = _core.meteor_segment_stats(hyps, refs, *_resources(), synonyms=_synonyms(),
-                                       paraphrases=_paraphrases())
-    return _core.meteor_corpus_score(stats), [_core.meteor_score(s) for s in stats]
+def _ours(meteor, hyps, refs):
+    """Our METEOR through pycocoevalcap's scorer interface, on the same tokens."""
+    ids = list(range(len(hyps)))
+    return meteor.compute_score({i: refs[i] for i in ids}, {i: [hyps[i]] for i in ids})
 
 
-def test_fakecap_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, fakecap):
+def test_fakecap_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, meteor,
+                                                                  fakecap):
     hyps, refs = fakecap
     official, official_per_image = _official_meteor(hyps, refs)
-    ours, per_image = _ours(hyps, refs)
+    ours, per_image = _ours(meteor, hyps, refs)
     assert ours == official == pytest.approx(0.19525467177780284, abs=1e-15)
     assert per_image == pytest.approx(official_per_image, abs=1e-12)
 
 
 @pytest.mark.slow
-def test_heldout_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, heldout):
+def test_heldout_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, meteor,
+                                                                  heldout):
     hyps, refs = heldout
     official, official_per_image = _official_meteor(hyps, refs)
-    ours, per_image = _ours(hyps, refs)
+    ours, per_image = _ours(meteor, hyps, refs)
     assert ours == official  # 0.2433343519257528: perfect segments add no chunk
     assert per_image == pytest.approx(official_per_image, abs=1e-12)

@@ -5,6 +5,7 @@ and raw (punctuation, capitals, odd characters)."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -35,8 +36,17 @@ def val2014_captions(coco_data_dir) -> list[str]:
 
 
 @pytest.mark.slow
-def test_val2014_captions_as_pycocoevalcap_passes_them(java_available, val2014_captions):
-    _compare(sorted(set(_core.tokenize(val2014_captions))))
+def test_val2014_captions_as_pycocoevalcap_passes_them(java_available, val2014_captions,
+                                                       meteor):
+    from oracle import meteor_jar_lines
+
+    lines = sorted(set(_core.tokenize(val2014_captions)))
+    _compare(lines)
+    # The scorer skips the normaliser for lines of lower-case letters, digits and spaces
+    # (nearly all tokenized captions): the jar leaves them as they are too.
+    plain = [line for line in lines if re.fullmatch(r"[a-z0-9 ]*", line)]
+    assert len(plain) > 0.95 * len(lines)
+    assert meteor._scorer.prepare(plain) == meteor_jar_lines("norm", plain)
 
 
 @pytest.mark.slow

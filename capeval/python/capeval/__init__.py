@@ -11,13 +11,16 @@ bits; the PTB tokenizer and the metrics run in a Rust core, parallel over images
 from capeval import _core
 from capeval.evaluation import Report, __version__, evaluate
 from capeval.io import CaptionFileError, Problem, load_references, load_results
-from capeval.metrics import Bleu, BleuStatistics, CiderD, Metric, RougeL, Score
+from capeval.meteor_resources import MeteorResourcesError
+from capeval.metrics import Bleu, BleuStatistics, CiderD, Meteor, Metric, RougeL, Score
 
 __all__ = [
     "Bleu",
     "BleuStatistics",
     "CaptionFileError",
     "CiderD",
+    "Meteor",
+    "MeteorResourcesError",
     "Metric",
     "Problem",
     "Report",

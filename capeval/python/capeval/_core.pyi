@@ -1,5 +1,6 @@
 """Type stubs of the Rust extension `capeval._core` (see capeval/src/lib.rs)."""
 
+import os
 from typing import Any
 
 CIDER_SIGMA: float
@@ -13,11 +14,24 @@ def meteor_stem(words: list[str]) -> list[str]:
 def meteor_normalise(lines: list[str], prefixes: str) -> list[str]:
     """METEOR's -norm normalisation (English, punctuation kept) of each line."""
 
-def meteor_segment_stats(hypotheses: list[str], references: list[list[str]], prefixes: str,
-                         function_words: str,
-                         synonyms: tuple[str, str] | None = None,
-                         paraphrases: str | None = None) -> list[list[float]]:
-    """METEOR's 23 statistics of each hypothesis against its best reference."""
+METEOR_CACHE_FORMAT: int
+
+def meteor_build_cache(prefixes: str, function_words: str, synsets: str, exceptions: str,
+                       paraphrases: str | os.PathLike[str],
+                       out: str | os.PathLike[str]) -> None:
+    """Compile METEOR's resources into a cache file at `out`."""
+
+class MeteorScorer:
+    """METEOR with its resources memory-mapped from a cache file."""
+
+    def __init__(self, cache: str | os.PathLike[str]) -> None: ...
+    @property
+    def paraphrase_pairs(self) -> int: ...
+    def prepare(self, lines: list[str]) -> list[str]:
+        """Each line as the aligner sees it (normalised, lower-cased)."""
+    def segment_stats(self, hypotheses: list[str], references: list[list[str]],
+                      synonym: bool = True, paraphrase: bool = True) -> list[list[float]]:
+        """METEOR's 23 statistics of each hypothesis against its best reference."""
 
 def meteor_score(stats: list[float]) -> float:
     """The METEOR score of one segment's 23 statistics."""
@@ -30,8 +44,10 @@ def evaluate(
     hypotheses: list[str],
     metrics: list[str],
     tokenize: bool = True,
+    meteor: MeteorScorer | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Scores of hypotheses[i] against references[i]; metrics from bleu, rouge_l, cider_d."""
+    """Scores of hypotheses[i] against references[i]; metrics from bleu, meteor (with
+    `meteor`), rouge_l, cider_d."""
 
 class CiderDCorpus:
     def __init__(

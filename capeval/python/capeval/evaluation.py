@@ -9,7 +9,7 @@ from functools import cached_property
 from typing import Any
 
 from capeval import _core, io
-from capeval.metrics import METRICS, BleuStatistics, Metric, per_image_statistics
+from capeval.metrics import METRICS, BleuStatistics, Meteor, Metric, per_image_statistics
 
 __version__ = "0.1.0"
 
@@ -39,7 +39,7 @@ DISPLAY_NAMES = {
 class Report:
     """Result of `evaluate`.
 
-    `scores` maps the official keys (`Bleu_1`..`Bleu_4`, `ROUGE_L`, `CIDEr`) to corpus
+    `scores` maps the official keys (`Bleu_1`..`Bleu_4`, `METEOR`, `ROUGE_L`, `CIDEr`) to corpus
     values; `per_image` maps each scored image id to its values under the same keys;
     `image_ids` lists the scored images in reference-file order; `signature` names the
     tokenizer, metric parameters and corpus size so that a number can be reproduced.
@@ -103,17 +103,20 @@ def evaluate(
     *,
     allow_missing: bool = False,
     tokenize: bool = True,
+    meteor_data: str | os.PathLike[str] | None = None,
 ) -> Report:
     """Score `results` against `references` with the official arithmetic.
 
     `references`: a COCO annotation file (path, parsed JSON, bytes, or a pycocotools
     `COCO`), or a mapping of image id to reference captions. `results`: a COCO results
     file (path, parsed JSON list, bytes), or a mapping of image id to caption.
-    `metrics`: names from `bleu`, `rouge_l`, `cider_d` (default: all).
+    `metrics`: names from `bleu`, `meteor`, `rouge_l`, `cider_d` (default: all).
+    `meteor_data`: where METEOR's resources are (see `capeval.Meteor`).
     Images are scored in reference-file order; every reference image needs a result
-    unless `allow_missing` is set. Raises `capeval.io.CaptionFileError` on bad input.
+    unless `allow_missing` is set. Raises `capeval.io.CaptionFileError` on bad input and
+    `capeval.meteor_resources.MeteorResourcesError` when METEOR's resources are missing.
     """
-    chosen = _choose_metrics(metrics, tokenize)
+    chosen = _choose_metrics(metrics, tokenize, meteor_data)
     refs = _as_references(references)
     res = _as_results(results)
     ids = io.match(
@@ -123,9 +126,13 @@ def evaluate(
         references_source=_source_name(references, "<references>"),
         results_source=_source_name(results, "<results>"),
     )
+    options: dict[str, Any] = {}
+    for metric in chosen:
+        options.update(metric._core_options())
     try:
         raw = _core.evaluate(
-            [refs[i] for i in ids], [res[i] for i in ids], [m.name for m in chosen], tokenize
+            [refs[i] for i in ids], [res[i] for i in ids], [m.name for m in chosen], tokenize,
+            **options,
         )
     except TypeError as error:  # only mappings can get here: files are validated on load
         problems = _mapping_problems(refs, res)
@@ -151,16 +158,22 @@ def evaluate(
     )
 
 
-def _choose_metrics(names: Iterable[str] | None, tokenize: bool) -> list[Metric]:
-    if names is None:
-        return [cls(tokenize=tokenize) for cls in METRICS.values()]
-    wanted = [n.strip().lower().replace("-", "_") for n in names]
+def _choose_metrics(names: Iterable[str] | None, tokenize: bool,
+                    meteor_data: str | os.PathLike[str] | None) -> list[Metric]:
+    wanted = list(METRICS) if names is None else [
+        n.strip().lower().replace("-", "_") for n in names]
     unknown = [n for n in wanted if n not in METRICS]
     if unknown:
         raise ValueError(f"unknown metric(s) {', '.join(unknown)}; choose from "
                          f"{', '.join(METRICS)}")
+
+    def make(cls: type[Metric]) -> Metric:
+        if cls is Meteor:
+            return Meteor(meteor_data, tokenize=tokenize)
+        return cls(tokenize=tokenize)
+
     # Report order is the canonical order, whatever order they were asked in.
-    return [cls(tokenize=tokenize) for name, cls in METRICS.items() if name in wanted]
+    return [make(cls) for name, cls in METRICS.items() if name in wanted]
 
 
 def _signature(metrics: Sequence[Metric], ref_counts: Sequence[int], tokenize: bool) -> str:

@@ -1,4 +1,4 @@
-"""Metric classes over the Rust core: `Bleu`, `RougeL`, `CiderD`.
+"""Metric classes over the Rust core: `Bleu`, `Meteor`, `RougeL`, `CiderD`.
 
 Each metric scores hypotheses against their references (`references[i]` is the list of
 reference captions of `hypotheses[i]`) and returns a `Score`: corpus values and
@@ -8,13 +8,16 @@ unless the metric was made with `tokenize=False` (for captions already tokenized
 
 from __future__ import annotations
 
+import os
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 from typing import Any, ClassVar
 
 from capeval import _core
+from capeval.meteor_resources import MeteorResources, load_scorer
 
 
 @dataclass(frozen=True)
@@ -78,10 +81,15 @@ class Metric(ABC):
     def _unpack(self, raw: Mapping[str, Any]) -> Score:
         """Turn the core's result for this metric into a `Score`."""
 
+    def _core_options(self) -> dict[str, Any]:
+        """Extra arguments of the core's `evaluate` this metric needs (its resources)."""
+        return {}
+
     def score(self, references: Sequence[Sequence[str]], hypotheses: Sequence[str]) -> Score:
         """Score `hypotheses[i]` against `references[i]` for every i."""
         refs = [list(r) for r in references]
-        raw = _core.evaluate(refs, list(hypotheses), [self.name], self.tokenize)
+        raw = _core.evaluate(refs, list(hypotheses), [self.name], self.tokenize,
+                             **self._core_options())
         return self._unpack(raw[self.name])
 
     def compute_score(
@@ -98,7 +106,7 @@ class Metric(ABC):
             if len(gts[i]) == 0:
                 raise ValueError(f"gts[{i!r}] has no reference captions")
         raw = _core.evaluate([list(gts[i]) for i in ids], [res[i][0] for i in ids], [self.name],
-                             False)
+                             False, **self._core_options())
         result = self._unpack(raw[self.name])
         if len(self.keys) == 1:
             key = self.keys[0]
@@ -133,15 +141,51 @@ class Bleu(Metric):
         )
 
 
-class _MeanMetric(Metric):
-    """A metric whose corpus value is the `numpy.mean` of its per-image values."""
+class _SingleKeyMetric(Metric):
+    """A metric with one value per image and one for the corpus."""
 
     def _unpack(self, raw: Mapping[str, Any]) -> Score:
         key = self.keys[0]
         return Score(corpus={key: raw["corpus"]}, per_image={key: list(raw["per_image"])})
 
 
-class RougeL(_MeanMetric):
+class Meteor(_SingleKeyMetric):
+    """METEOR 1.5 (Denkowski & Lavie 2014) as pycocoevalcap runs it (`-l en -norm`):
+    exact, stem, WordNet synonym and paraphrase matches, the official beam-search
+    alignment and parameters; the corpus value comes from the summed statistics of the
+    images (not their mean), as in the official tool.
+
+    The resources (word lists, WordNet, the paraphrase table) come from `data`, else
+    `$CAPEVAL_METEOR_DATA`, else an installed pycocoevalcap (`capeval[meteor]`); a
+    `capeval.meteor_resources.MeteorResourcesError` says how to get them when they are
+    missing. They are compiled once into `cache_dir` (default: the user cache directory).
+    """
+
+    name = "meteor"
+    keys = ("METEOR",)
+
+    def __init__(self, data: str | os.PathLike[str] | None = None, *, tokenize: bool = True,
+                 cache_dir: str | os.PathLike[str] | None = None) -> None:
+        super().__init__(tokenize=tokenize)
+        self.resources = MeteorResources.find(data)
+        self._scorer, self.checksum = load_scorer(
+            self.resources, Path(cache_dir) if cache_dir is not None else None)
+
+    @property
+    def signature(self) -> str:
+        return f"meteor:1.5,en,norm,res-{self.checksum[:8]}"
+
+    def _core_options(self) -> dict[str, Any]:
+        return {"meteor": self._scorer}
+
+    def segment_statistics(self, references: Sequence[Sequence[str]],
+                           hypotheses: Sequence[str]) -> list[list[float]]:
+        """The jar's 23 statistics of each hypothesis against its best reference (captions
+        taken as they are: no PTB tokenization)."""
+        return self._scorer.segment_stats(list(hypotheses), [list(r) for r in references])
+
+
+class RougeL(_SingleKeyMetric):
     """ROUGE-L (Lin 2004): LCS F-measure with beta = 1.2, precision and recall each
     maximised over the references."""
 
@@ -153,7 +197,7 @@ class RougeL(_MeanMetric):
         return "rouge:l,beta1.2"
 
 
-class CiderD(_MeanMetric):
+class CiderD(_SingleKeyMetric):
     """CIDEr-D (Vedantam et al. 2015), reported under the official key "CIDEr".
 
     `score` uses document frequencies of the references it is given, as the official
@@ -189,4 +233,5 @@ class CiderD(_MeanMetric):
 
 
 #: Every metric by its name, in report order.
-METRICS: dict[str, type[Metric]] = {"bleu": Bleu, "rouge_l": RougeL, "cider_d": CiderD}
+METRICS: dict[str, type[Metric]] = {"bleu": Bleu, "meteor": Meteor, "rouge_l": RougeL,
+                                    "cider_d": CiderD}

@@ -4,16 +4,19 @@
 use crate::bleu::{self, BleuStats};
 use crate::cider::{CiderD, SIGMA};
 use crate::corpus::{NGramCounts, Vocab, MAX_N};
+use crate::meteor::score::Stats as MeteorStats;
+use crate::meteor::{Meteor, Modules};
 use crate::numeric::numpy_mean;
 use crate::{ptb, rouge};
 use rayon::prelude::*;
 
-/// Which metrics to compute.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Metrics {
+/// Which metrics to compute (METEOR with the resources it is given).
+#[derive(Clone, Copy, Default)]
+pub struct Metrics<'a> {
     pub bleu: bool,
     pub rouge_l: bool,
     pub cider_d: bool,
+    pub meteor: Option<&'a Meteor>,
 }
 
 /// BLEU-1..4 of a corpus and of each image, with the statistics behind them.
@@ -33,9 +36,29 @@ pub struct MeanScore {
     pub per_image: Vec<f64>,
 }
 
+/// METEOR of a corpus (from the summed statistics, as the jar computes it) and of each
+/// image, with each image's statistics.
+#[derive(Debug, Clone)]
+pub struct MeteorResult {
+    pub corpus: f64,
+    pub per_image: Vec<f64>,
+    pub per_image_stats: Vec<MeteorStats>,
+}
+
+impl MeteorResult {
+    pub fn of(per_image_stats: Vec<MeteorStats>) -> Self {
+        let mut total = MeteorStats::default();
+        per_image_stats.iter().for_each(|s| total.add(s));
+        MeteorResult { corpus: total.score(),
+                       per_image: per_image_stats.iter().map(MeteorStats::score).collect(),
+                       per_image_stats }
+    }
+}
+
 #[derive(Debug, Clone, Default)]
 pub struct Evaluation {
     pub bleu: Option<BleuResult>,
+    pub meteor: Option<MeteorResult>,
     pub rouge_l: Option<MeanScore>,
     pub cider_d: Option<MeanScore>,
 }
@@ -109,6 +132,9 @@ pub fn evaluate(
     );
 
     let mut out = Evaluation::default();
+    if let Some(meteor) = metrics.meteor {
+        out.meteor = Some(MeteorResult::of(meteor.segments(&hyps, &refs, Modules::ALL)));
+    }
     if metrics.bleu {
         let per_image_stats: Vec<BleuStats> = hyp_counts
             .par_iter()

@@ -7,11 +7,7 @@
 //! path inherits the distances of the matches tried before it at the same position; chunks
 //! are recounted on the final alignment.
 
-use rustc_hash::FxHashSet;
-
-use super::paraphrase::Paraphrases;
-use super::stem::EnglishStemmer;
-use super::synonym::Synonyms;
+use super::paraphrase::{Paraphrases, PhraseStarts, TwoWordRanges};
 
 /// Module numbers, in the order the jar runs them for English.
 pub const EXACT: usize = 0;
@@ -54,14 +50,14 @@ pub struct Stage {
 }
 
 impl Stage {
-    /// The empty stage of a test and a reference sentence.
-    pub fn for_words(words1: &[&str], words2: &[&str]) -> Self {
+    /// The empty stage of a test and a reference sentence, from their words' hashes.
+    pub fn for_keys(keys1: Vec<i32>, keys2: Vec<i32>) -> Self {
         Stage {
-            keys1: words1.iter().map(|w| java_hash(w)).collect(),
-            keys2: words2.iter().map(|w| java_hash(w)).collect(),
-            matches: vec![Vec::new(); words2.len()],
-            coverage1: vec![0; words1.len()],
-            coverage2: vec![0; words2.len()],
+            matches: vec![Vec::new(); keys2.len()],
+            coverage1: vec![0; keys1.len()],
+            coverage2: vec![0; keys2.len()],
+            keys1,
+            keys2,
         }
     }
 
@@ -75,10 +71,11 @@ impl Stage {
         }
     }
 
-    fn word_pairs(&mut self, module: usize, key1: &[i32], key2: &[i32], skip_equal_words: bool) {
-        for j in 0..key2.len() {
-            for i in 0..key1.len() {
-                if key1[i] == key2[j] && !(skip_equal_words && self.keys1[i] == self.keys2[j]) {
+    /// A one-word candidate for every pair of words (test i, reference j) that `matches`.
+    fn word_pairs(&mut self, module: usize, matches: impl Fn(usize, usize) -> bool) {
+        for j in 0..self.keys2.len() {
+            for i in 0..self.keys1.len() {
+                if matches(i, j) {
                     self.add(Match { start: j, length: 1, match_start: i, match_length: 1, module });
                 }
             }
@@ -102,36 +99,76 @@ pub struct Alignment {
     pub matches: Vec<Match>,
 }
 
-#[derive(Clone)]
-struct Path {
-    matches: Vec<Option<Match>>,
-    matches1: i64,
-    matches2: i64,
-    chunks: i64,
-    idx: usize,
-    last_match_end: Option<usize>,
-    distance: i64,
-    used1: Vec<bool>,
-    used2: Vec<bool>,
+/// The words of a sentence a path has used.
+pub trait WordSet: Clone {
+    fn empty(len: usize) -> Self;
+    fn contains(&self, i: usize) -> bool;
+    fn insert(&mut self, i: usize);
 }
 
-impl Path {
+/// Sentences of up to 64 words (nearly all captions): a set that copies without allocating.
+impl WordSet for u64 {
+    fn empty(len: usize) -> Self {
+        assert!(len <= 64);
+        0
+    }
+    fn contains(&self, i: usize) -> bool {
+        self >> i & 1 == 1
+    }
+    fn insert(&mut self, i: usize) {
+        *self |= 1 << i;
+    }
+}
+
+/// Longer sentences.
+impl WordSet for Vec<u64> {
+    fn empty(len: usize) -> Self {
+        vec![0; len.div_ceil(64)]
+    }
+    fn contains(&self, i: usize) -> bool {
+        self[i / 64] >> (i % 64) & 1 == 1
+    }
+    fn insert(&mut self, i: usize) {
+        self[i / 64] |= 1 << (i % 64);
+    }
+}
+
+/// No match (the end of a path's chain of matches).
+const NO_MATCH: u32 = u32::MAX;
+
+/// A partial alignment of the search. The matches it took are a chain through the
+/// search's arena (each node points to the one taken before it), so that branching a
+/// path copies a few numbers instead of a list.
+#[derive(Clone)]
+struct Path<S> {
+    last_taken: u32,
+    matches1: u32,
+    matches2: u32,
+    chunks: u32,
+    idx: usize,
+    last_match_end: Option<usize>,
+    distance: u32,
+    used1: S,
+    used2: S,
+}
+
+impl<S: WordSet> Path<S> {
     fn is_used(&self, m: &Match) -> bool {
-        self.used2[m.start..m.start + m.length].iter().any(|&u| u)
-            || self.used1[m.match_start..m.match_start + m.match_length].iter().any(|&u| u)
+        (m.start..m.start + m.length).any(|i| self.used2.contains(i))
+            || (m.match_start..m.match_start + m.match_length).any(|i| self.used1.contains(i))
     }
 
     fn set_used(&mut self, m: &Match) {
-        self.used2[m.start..m.start + m.length].iter_mut().for_each(|u| *u = true);
-        self.used1[m.match_start..m.match_start + m.match_length].iter_mut().for_each(|u| *u = true);
+        (m.start..m.start + m.length).for_each(|i| self.used2.insert(i));
+        (m.match_start..m.match_start + m.match_length).for_each(|i| self.used1.insert(i));
     }
 
     /// Count `m` into the search statistics (the jar's int fields: `x += len * weight`
     /// truncates the sum).
     fn take(&mut self, m: &Match) {
         let w = SEARCH_WEIGHTS[m.module];
-        self.matches1 = (self.matches1 as f64 + m.match_length as f64 * w) as i64;
-        self.matches2 = (self.matches2 as f64 + m.length as f64 * w) as i64;
+        self.matches1 = (self.matches1 as f64 + m.match_length as f64 * w) as u32;
+        self.matches2 = (self.matches2 as f64 + m.length as f64 * w) as u32;
         if self.last_match_end.is_some_and(|end| m.match_start != end) {
             self.chunks += 1;
         }
@@ -139,115 +176,164 @@ impl Path {
         self.last_match_end = Some(m.match_start + m.match_length);
     }
 
-    /// The jar's ranking: more weighted matches, then fewer chunks, then less distance.
-    fn rank(&self, other: &Path) -> std::cmp::Ordering {
-        (other.matches1 + other.matches2)
-            .cmp(&(self.matches1 + self.matches2))
-            .then(self.chunks.cmp(&other.chunks))
-            .then(self.distance.cmp(&other.distance))
+    /// The jar's ranking as one number, smallest first: more weighted matches, then fewer
+    /// chunks, then less distance; `order` (the path's place) breaks ties.
+    fn rank(&self, order: u32) -> u128 {
+        let unmatched = u32::MAX - (self.matches1 + self.matches2);
+        (unmatched as u128) << 96 | (self.chunks as u128) << 64 | (self.distance as u128) << 32
+            | order as u128
     }
 }
 
-/// What the aligner needs besides the words: function words and the matchers' resources.
+/// What the matchers need of one word: found once per distinct word of a corpus.
+#[derive(Clone, Debug, Default)]
+pub struct Word {
+    /// Java hash of the word, and of its stem.
+    pub hash: i32,
+    pub stem_hash: i32,
+    pub function: bool,
+    /// The words of the corpus sharing a WordNet synonym set with this one (looking up
+    /// each word and its base form), as sorted ids of the corpus's words.
+    pub synonyms: Vec<u32>,
+    /// The paraphrase table's id of the word.
+    pub phrase_id: Option<u32>,
+}
+
+/// A sentence as the aligner sees it: its words (and their ids in the corpus), and the
+/// paraphrase table's phrases starting at each of them (empty without that matcher).
+pub struct Sentence<'w> {
+    pub ids: &'w [u32],
+    pub words: Vec<&'w Word>,
+    pub phrase_ids: Vec<Option<u32>>,
+    pub phrase_starts: PhraseStarts,
+}
+
+impl<'w> Sentence<'w> {
+    /// The sentence of word ids `ids` into the corpus's `words`.
+    /// `paraphrases`: the table and this worker's memo of its look-ups.
+    pub fn new(ids: &'w [u32], words: &'w [Word],
+               paraphrases: Option<(&Paraphrases, &mut TwoWordRanges)>) -> Self {
+        let words: Vec<&Word> = ids.iter().map(|&i| &words[i as usize]).collect();
+        let phrase_ids: Vec<Option<u32>> = words.iter().map(|w| w.phrase_id).collect();
+        let phrase_starts = paraphrases.map(|(t, memo)| t.phrase_starts(&phrase_ids, memo))
+            .unwrap_or_default();
+        Sentence { ids, words, phrase_ids, phrase_starts }
+    }
+
+    fn keys(&self) -> Vec<i32> {
+        self.words.iter().map(|w| w.hash).collect()
+    }
+}
+
+/// Which matchers run after exact and stem.
 pub struct Aligner<'a> {
-    pub function_words: &'a FxHashSet<String>,
-    pub stemmer: &'a EnglishStemmer,
-    /// The matchers after exact and stem; `None` switches one off.
-    pub synonyms: Option<&'a Synonyms>,
-    pub paraphrases: Option<&'a Paraphrases>,
+    pub synonyms: bool,
+    pub paraphrases: Option<&'a Paraphrases<'a>>,
 }
 
 impl Aligner<'_> {
-    /// Align `test` (the hypothesis words) with `reference`, both lower case.
-    pub fn align(&self, test: &[&str], reference: &[&str]) -> Alignment {
-        let mut stage = Stage::for_words(test, reference);
+    /// Align `test` (the hypothesis) with `reference`.
+    pub fn align(&self, test: &Sentence, reference: &Sentence) -> Alignment {
+        let (w1, w2) = (&test.words, &reference.words);
+        let mut stage = Stage::for_keys(test.keys(), reference.keys());
         // Identical sentences need exact matches only (avoids beam search errors).
         let identical = stage.keys1 == stage.keys2;
-        let (k1, k2) = (stage.keys1.clone(), stage.keys2.clone());
-        stage.word_pairs(EXACT, &k1, &k2, false);
+        stage.word_pairs(EXACT, |i, j| w1[i].hash == w2[j].hash);
         if !identical {
-            let s1: Vec<i32> = test.iter().map(|w| java_hash(&self.stemmer.stem(w))).collect();
-            let s2: Vec<i32> = reference.iter().map(|w| java_hash(&self.stemmer.stem(w))).collect();
-            stage.word_pairs(STEM, &s1, &s2, true);
-            if let Some(synonyms) = self.synonyms {
-                synonyms.add_matches(test, reference, &mut stage);
+            stage.word_pairs(STEM, |i, j| w1[i].stem_hash == w2[j].stem_hash
+                                          && w1[i].hash != w2[j].hash);
+            if self.synonyms {
+                stage.word_pairs(SYNONYM, |i, j| w1[i].hash != w2[j].hash
+                                                 && w1[i].synonyms.binary_search(&reference.ids[j]).is_ok());
             }
             if let Some(paraphrases) = self.paraphrases {
-                paraphrases.add_matches(test, reference, &mut stage);
+                paraphrases.add_matches((&test.phrase_ids, &test.phrase_starts),
+                                        (&reference.phrase_ids, &reference.phrase_starts),
+                                        &mut stage);
             }
         }
-        let best = resolve(&stage, initial_path(&stage, test.len(), reference.len()));
-        self.count(test, reference, best.matches)
+        count(w1, w2, best_alignment(&stage))
     }
+}
 
-    fn count(&self, test: &[&str], reference: &[&str], matches: Vec<Option<Match>>) -> Alignment {
-        let function1: Vec<bool> = test.iter().map(|w| self.is_function_word(w)).collect();
-        let function2: Vec<bool> = reference.iter().map(|w| self.is_function_word(w)).collect();
-        let mut a = Alignment {
-            test_length: test.len(),
-            reference_length: reference.len(),
-            test_function_words: function1.iter().filter(|&&f| f).count(),
-            reference_function_words: function2.iter().filter(|&&f| f).count(),
-            ..Alignment::default()
-        };
-        for m in matches.iter().flatten() {
-            for &f in &function1[m.match_start..m.match_start + m.match_length] {
-                if f { a.test_function[m.module] += 1 } else { a.test_content[m.module] += 1 }
-            }
-            for &f in &function2[m.start..m.start + m.length] {
-                if f {
-                    a.reference_function[m.module] += 1
-                } else {
-                    a.reference_content[m.module] += 1
-                }
+fn count(test: &[&Word], reference: &[&Word], matches: Vec<Option<Match>>) -> Alignment {
+    let mut a = Alignment {
+        test_length: test.len(),
+        reference_length: reference.len(),
+        test_function_words: test.iter().filter(|w| w.function).count(),
+        reference_function_words: reference.iter().filter(|w| w.function).count(),
+        ..Alignment::default()
+    };
+    for m in matches.iter().flatten() {
+        for w in &test[m.match_start..m.match_start + m.match_length] {
+            if w.function { a.test_function[m.module] += 1 } else { a.test_content[m.module] += 1 }
+        }
+        for w in &reference[m.start..m.start + m.length] {
+            if w.function {
+                a.reference_function[m.module] += 1
+            } else {
+                a.reference_content[m.module] += 1
             }
         }
-        a.chunks = count_chunks(&matches);
-        a.matches = matches.into_iter().flatten().collect();
-        a
     }
-
-    fn is_function_word(&self, word: &str) -> bool {
-        // The jar lower-cases before the look-up; `Meteor::prepare` has lower-cased the
-        // words already, so one look-up without a new string per word does.
-        self.function_words.contains(word)
-    }
+    a.chunks = count_chunks(&matches);
+    a.matches = matches.into_iter().flatten().collect();
+    a
 }
 
 /// One-to-one candidates that overlap no other candidate are fixed before the search.
-fn initial_path(stage: &Stage, len1: usize, len2: usize) -> Path {
-    let mut path = Path {
-        matches: vec![None; len2],
-        matches1: 0,
-        matches2: 0,
-        chunks: 0,
-        idx: 0,
-        last_match_end: None,
-        distance: 0,
-        used1: vec![false; len1],
-        used2: vec![false; len2],
-    };
-    for (i, candidates) in stage.matches.iter().enumerate() {
-        if let [m] = candidates.as_slice() {
-            let overlap = (0..m.length).any(|j| stage.coverage2[i + j] != 1)
-                || (0..m.match_length).any(|j| stage.coverage1[m.match_start + j] != 1);
-            if !overlap {
-                path.matches[i] = Some(*m);
-                path.set_used(m);
-            }
-        }
+fn fixed_matches(stage: &Stage) -> Vec<Option<Match>> {
+    stage.matches.iter().enumerate().map(|(i, candidates)| match candidates.as_slice() {
+        [m] if (0..m.length).all(|j| stage.coverage2[i + j] == 1)
+            && (0..m.match_length).all(|j| stage.coverage1[m.match_start + j] == 1) => Some(*m),
+        _ => None,
+    }).collect()
+}
+
+/// The search's best alignment: for each reference word, the match starting there.
+fn best_alignment(stage: &Stage) -> Vec<Option<Match>> {
+    let fixed = fixed_matches(stage);
+    if stage.keys1.len().max(stage.keys2.len()) <= 64 {
+        resolve::<u64>(stage, fixed)
+    } else {
+        resolve::<Vec<u64>>(stage, fixed)
     }
-    path
+}
+
+/// Keep the `k` best paths in `paths`, best first; equal paths keep their order, as with
+/// the jar's stable `Collections.sort`.
+fn keep_best<S: WordSet>(paths: &mut Vec<Path<S>>, k: usize, keys: &mut Vec<u128>,
+                         spare: &mut Vec<Path<S>>) {
+    keys.clear();
+    keys.extend(paths.iter().enumerate().map(|(i, p)| p.rank(i as u32)));
+    // The place makes every key distinct, so an unstable sort gives the stable order.
+    if keys.len() > k {
+        keys.select_nth_unstable(k - 1);
+        keys.truncate(k);
+    }
+    keys.sort_unstable();
+    spare.clear();
+    spare.extend(keys.iter().map(|&key| paths[key as u32 as usize].clone()));
+    std::mem::swap(paths, spare);
 }
 
 /// The beam search, left to right over the reference words.
-fn resolve(stage: &Stage, start: Path) -> Path {
+fn resolve<S: WordSet>(stage: &Stage, fixed: Vec<Option<Match>>) -> Vec<Option<Match>> {
     let n = stage.matches.len();
-    let mut next = vec![start];
+    let mut start = Path { last_taken: NO_MATCH, matches1: 0, matches2: 0, chunks: 0, idx: 0,
+                           last_match_end: None, distance: 0,
+                           used1: S::empty(stage.keys1.len()), used2: S::empty(n) };
+    fixed.iter().flatten().for_each(|m| start.set_used(m));
+    // Taken matches: (match, the node taken before it).
+    let mut taken_matches: Vec<(Match, u32)> = Vec::new();
+    let (mut paths, mut next, mut spare) = (Vec::new(), vec![start], Vec::new());
+    let mut keys = Vec::new();
     for current in 0..=n {
-        let mut paths = std::mem::take(&mut next);
-        paths.sort_by(|a, b| a.rank(b)); // stable, as Java's Collections.sort
-        for mut path in paths.iter().take(BEAM_SIZE).cloned() {
+        std::mem::swap(&mut paths, &mut next);
+        next.clear();
+        keep_best(&mut paths, BEAM_SIZE, &mut keys, &mut spare);
+        for path in &paths {
+            let mut path = path.clone();
             if current == n {
                 if path.last_match_end.is_some() {
                     path.chunks += 1; // close the last chunk
@@ -255,13 +341,13 @@ fn resolve(stage: &Stage, start: Path) -> Path {
                 next.push(path);
                 continue;
             }
-            if path.used2[current] {
+            if path.used2.contains(current) {
                 if current < path.idx {
                     next.push(path); // inside a match taken earlier
-                } else if let Some(m) = path.matches[path.idx] {
+                } else if let Some(m) = fixed[path.idx] {
                     // A match fixed before the search starts here.
                     path.take(&m);
-                    path.distance += (m.start as i64 - m.match_start as i64).abs();
+                    path.distance += m.start.abs_diff(m.match_start) as u32;
                     next.push(path);
                 }
                 continue;
@@ -272,11 +358,12 @@ fn resolve(stage: &Stage, start: Path) -> Path {
                 }
                 let mut taken = path.clone();
                 taken.set_used(m);
-                taken.matches[current] = Some(*m);
+                taken_matches.push((*m, path.last_taken));
+                taken.last_taken = taken_matches.len() as u32 - 1;
                 taken.take(m);
                 // Quirk: the jar adds the distance to the path it branched from, so later
                 // candidates (and the skipping path) inherit the distances of earlier ones.
-                path.distance += (m.start as i64 - m.match_start as i64).abs();
+                path.distance += m.start.abs_diff(m.match_start) as u32;
                 next.push(taken);
             }
             // Or leave this reference word unmatched.
@@ -289,11 +376,18 @@ fn resolve(stage: &Stage, start: Path) -> Path {
         }
         if next.is_empty() {
             // The jar warns and goes on with its best path (never seen on real captions).
-            next.push(paths.swap_remove(0));
+            next.push(paths[0].clone());
         }
     }
-    next.sort_by(|a, b| a.rank(b));
-    next.swap_remove(0)
+    keep_best(&mut next, 1, &mut keys, &mut spare);
+    let mut matches = fixed;
+    let mut node = next[0].last_taken;
+    while node != NO_MATCH {
+        let (m, before) = taken_matches[node as usize];
+        matches[m.start] = Some(m);
+        node = before;
+    }
+    matches
 }
 
 /// Chunks of the final alignment: runs of matches contiguous in both sentences.
@@ -328,15 +422,19 @@ fn count_chunks(matches: &[Option<Match>]) -> usize {
 mod tests {
     use super::*;
 
+    use crate::meteor::stem::EnglishStemmer;
+
+    /// Exact and stem matching, with a few function words.
     fn align(test: &str, reference: &str) -> Alignment {
-        let function_words: FxHashSet<String> =
-            ["a", "the", "on", "of"].iter().map(|w| w.to_string()).collect();
         let stemmer = EnglishStemmer::new();
-        let aligner = Aligner { function_words: &function_words, stemmer: &stemmer,
-                                synonyms: None, paraphrases: None };
-        let t: Vec<&str> = test.split(' ').collect();
-        let r: Vec<&str> = reference.split(' ').collect();
-        aligner.align(&t, &r)
+        let word = |w: &str| Word { hash: java_hash(w), stem_hash: java_hash(&stemmer.stem(w)),
+                                    function: ["a", "the", "on", "of"].contains(&w),
+                                    ..Word::default() };
+        let words: Vec<Word> = test.split(' ').chain(reference.split(' ')).map(word).collect();
+        let ids: Vec<u32> = (0..words.len() as u32).collect();
+        let n = test.split(' ').count();
+        let (t, r) = (Sentence::new(&ids[..n], &words, None), Sentence::new(&ids[n..], &words, None));
+        Aligner { synonyms: false, paraphrases: None }.align(&t, &r)
     }
 
     #[test]
