@@ -7,7 +7,7 @@ Measures, each side in a fresh subprocess (so peak memory is its own):
 - the official pipeline: PTBTokenizer (Java) on references and results, then Bleu(4),
   Rouge, Cider `compute_score` — what COCOEvalCap runs, minus METEOR and SPICE;
 - capeval: `capeval.evaluate` on the same loaded references and results (tokenize, BLEU,
-  ROUGE-L, CIDEr-D);
+  ROUGE-L, CIDEr-D; METEOR has its own benchmark, bench_meteor.py);
 and prints both times, their ratio, peak resident memory (the official's Java tokenizer
 counted separately, as it is a second process) and whether the scores agree.
 Then the reward path: a CiderD prepared from all val2014 references scores batches of
@@ -33,6 +33,7 @@ DATASETS = {
     "fakecap1000": ("captions_val2014.json", "results_val2014_fakecap1000.json"),
 }
 KEYS = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "ROUGE_L", "CIDEr")
+METRICS = ("bleu", "rouge_l", "cider_d")  # what the official side runs here
 
 
 def _load(name: str):
@@ -88,11 +89,11 @@ def child_capeval(name: str, repeats: int) -> dict:
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        report = capeval.evaluate(refs, res)
+        report = capeval.evaluate(refs, res, METRICS)
         times.append(time.perf_counter() - start)
     refs_file, res_file = DATASETS[name]
     start = time.perf_counter()
-    capeval.evaluate(DATA / refs_file, DATA / res_file, allow_missing=True)
+    capeval.evaluate(DATA / refs_file, DATA / res_file, METRICS, allow_missing=True)
     from_files = time.perf_counter() - start
     return {"seconds": min(times), "all_seconds": times, "from_files_seconds": from_files,
             "scores": {k: report.scores[k] for k in KEYS},

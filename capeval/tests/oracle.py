@@ -127,7 +127,7 @@ def fence_segments(segments: dict[str, list[str]]) -> tuple[list[str], dict[str,
     return batch, where
 
 
-def official_scores(gts: dict, res: dict, metrics=("bleu", "rouge", "cider")) -> dict:
+def official_scores(gts: dict, res: dict, metrics=("bleu", "meteor", "rouge", "cider")) -> dict:
     """Corpus and per-image scores of the official scorers on already-tokenized captions.
 
     ``gts[img] = [ref, ...]`` and ``res[img] = [hyp]``, both tokenized, same key order.
@@ -142,6 +142,11 @@ def official_scores(gts: dict, res: dict, metrics=("bleu", "rouge", "cider")) ->
         score, scores = Bleu(4).compute_score(gts, res, verbose=0)
         for n in range(4):
             out[f"Bleu_{n + 1}"] = (score[n], list(scores[n]))
+    if "meteor" in metrics:
+        from pycocoevalcap.meteor.meteor import Meteor
+
+        score, scores = Meteor().compute_score(gts, res)  # the jar through the wrapper
+        out["METEOR"] = (score, list(scores))
     if "rouge" in metrics:
         score, scores = Rouge().compute_score(gts, res)
         out["ROUGE_L"] = (score, list(scores))

@@ -26,3 +26,15 @@ def test_bench_quick_runs_and_agrees(coco_data_dir, java_available):
     difference = float(re.search(r"largest corpus-score difference: (\S+)", text).group(1))
     assert difference <= 1e-12
     assert re.search(r"batches of 5000 hypotheses: [\d.]+ batches/s", text)
+
+
+@pytest.mark.slow
+def test_meteor_bench_quick_runs_and_agrees(coco_data_dir, java_available, meteor):
+    bench = BENCH.parent / "bench_meteor.py"
+    out = subprocess.run([sys.executable, str(bench), "--quick"], capture_output=True,
+                         text=True, check=True)
+    text = out.stdout
+    assert re.search(r"\| METEOR, start-up included \| [\d.]+ s \| [\d.]+ s \| \d+x faster",
+                     text), text
+    assert float(re.search(r"difference (\S+)", text).group(1)) <= 1e-12
+    assert float(re.search(r"largest per-image difference: (\S+)", text).group(1)) <= 1e-12

@@ -60,3 +60,24 @@ def _quiet_call(fn):
 
 def _quiet_load(path):
     return _quiet_call(lambda: COCO(str(path)))
+
+
+def test_eval_dictionaries_equal_pycocoevalcaps(java_available):
+    """COCOEvalCap's `eval` and `imgToEval` hold pycocoevalcap's numbers (its tokenizer
+    and scorers run here on the same files; SPICE aside, which needs a download)."""
+    import oracle
+
+    coco_eval = COCOEvalCap(str(REFS), str(RESULTS), verbose=False)
+    coco_eval.evaluate()
+    refs, results = capeval.load_references(REFS), capeval.load_results(RESULTS)
+    ids = list(coco_eval.imgToEval)
+    tokens = iter(oracle.official_tokenize([c for i in ids for c in refs[i]]))
+    gts = {i: [next(tokens) for _ in refs[i]] for i in ids}
+    res = dict(zip(ids, ([h] for h in oracle.official_tokenize([results[i] for i in ids])),
+                   strict=True))
+    official = oracle.official_scores(gts, res)
+    assert list(coco_eval.eval) == list(official)  # the same keys, in the same order
+    for key, (corpus, per_image) in official.items():
+        assert coco_eval.eval[key] == pytest.approx(corpus, abs=1e-12), key
+        ours = [coco_eval.imgToEval[i][key] for i in ids]
+        assert ours == pytest.approx(per_image, abs=1e-12), key

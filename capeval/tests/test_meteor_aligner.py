@@ -1,5 +1,6 @@
 """METEOR's aligner and statistics against the official jar, module by module, on real
-COCO captions tokenized as pycocoevalcap passes them to METEOR."""
+COCO captions tokenized as pycocoevalcap passes them to METEOR. (Scores on the full
+val2014 corpora, against pycocoevalcap itself: test_metrics_differential.py.)"""
 
 from __future__ import annotations
 
@@ -38,13 +39,6 @@ def fakecap(coco_data_dir) -> tuple[list[str], list[list[str]]]:
     """The fakecap sample (1,000 images) and its references."""
     return _tokenized(coco_data_dir / "captions_val2014.json",
                       coco_data_dir / "results_val2014_fakecap1000.json")
-
-
-@pytest.fixture(scope="module")
-def heldout(coco_data_dir) -> tuple[list[str], list[list[str]]]:
-    """The held-out human captions of val2014 (40,504 images) and the other 4 references."""
-    return _tokenized(coco_data_dir / "captions_val2014_refs4.json",
-                      coco_data_dir / "results_val2014_heldout_human.json")
 
 
 def test_exact_and_stem_statistics_equal_the_jars(java_available, meteor, fakecap):
@@ -97,14 +91,4 @@ def test_fakecap_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available
     official, official_per_image = _official_meteor(hyps, refs)
     ours, per_image = _ours(meteor, hyps, refs)
     assert ours == official == pytest.approx(0.19525467177780284, abs=1e-15)
-    assert per_image == pytest.approx(official_per_image, abs=1e-12)
-
-
-@pytest.mark.slow
-def test_heldout_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, meteor,
-                                                                  heldout):
-    hyps, refs = heldout
-    official, official_per_image = _official_meteor(hyps, refs)
-    ours, per_image = _ours(meteor, hyps, refs)
-    assert ours == official  # 0.2433343519257528: perfect segments add no chunk
     assert per_image == pytest.approx(official_per_image, abs=1e-12)

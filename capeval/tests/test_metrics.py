@@ -139,6 +139,10 @@ def test_reference_order_does_not_change_scores(pairs, rnd):
             else:
                 assert value == b.per_image[i][key], key
     for key in a.scores:
+        if key == "METEOR":
+            # Corpus METEOR sums the statistics of each image's first best reference (as
+            # the jar does): with tied references, their order picks which statistics.
+            continue
         assert a.scores[key] == pytest.approx(b.scores[key], rel=1e-12, abs=1e-15)
 
 

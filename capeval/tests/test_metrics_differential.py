@@ -1,4 +1,5 @@
-"""BLEU-1..4, ROUGE-L and CIDEr-D against pycocoevalcap 1.2, on the real val2014 data.
+"""BLEU-1..4, METEOR, ROUGE-L and CIDEr-D against pycocoevalcap 1.2, on the real val2014
+data (METEOR against the official jar through the official wrapper).
 
 Two comparisons per data set:
 - the metrics alone: both sides score the same captions tokenized by the official jar;
@@ -30,6 +31,7 @@ PUBLISHED = {
         "Bleu_2": 0.40439129741018104,
         "Bleu_3": 0.2785363856619147,
         "Bleu_4": 0.1908290437674253,
+        "METEOR": 0.19525467177780284,
         "ROUGE_L": 0.39625269357570847,
         "CIDEr": 0.5997905185184199,
     },
@@ -38,6 +40,7 @@ PUBLISHED = {
         "Bleu_2": 0.4378707249510168,
         "Bleu_3": 0.293944177376005,
         "Bleu_4": 0.19541973880063193,
+        "METEOR": 0.2433343519257528,
         "ROUGE_L": 0.47077825750623326,
         "CIDEr": 0.8663690563473037,
     },

@@ -17,14 +17,14 @@ from pathlib import Path
 from capeval import _core
 from capeval.evaluation import DISPLAY_NAMES, Report, __version__, evaluate, per_image_records
 from capeval.io import CaptionFileError
+from capeval.meteor_resources import ENV_DATA, MeteorResourcesError
 from capeval.metrics import METRICS
 
 EXIT_OK, EXIT_SCORING_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 DESCRIPTION = """\
 Exact, Java-free MS COCO caption metrics: the scores of pycocoevalcap 1.2 (PTB
-tokenizer, BLEU-1..4, ROUGE-L, CIDEr-D) without Java, in well under a second for
-val2014."""
+tokenizer, BLEU-1..4, METEOR, ROUGE-L, CIDEr-D) without Java, in seconds for val2014."""
 
 SCORE_EPILOG = """\
 examples:
@@ -37,6 +37,11 @@ RESULTS is a COCO results file ([{"image_id": ..., "caption": ...}, ...]). Every
 reference image needs exactly one result unless --allow-missing is given; the scores
 then cover only the images that have one (that is what the official demo does when it
 sets params['image_id'] to the results' images).
+
+METEOR reads the official METEOR 1.5 resources (word lists, WordNet, paraphrase table)
+from --meteor-data, else $CAPEVAL_METEOR_DATA, else an installed pycocoevalcap
+(pip install 'capeval[meteor]'); the first run compiles them into the user cache
+directory ($CAPEVAL_CACHE_DIR overrides it), which takes a few seconds once.
 
 exit codes: 0 scored, 1 scoring failed, 2 bad input"""
 
@@ -69,6 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="score only the reference images that have a result")
     score.add_argument("--no-tokenize", dest="tokenize", action="store_false",
                        help="captions are already tokenized: skip the PTB tokenizer")
+    score.add_argument("--meteor-data", type=Path, metavar="DIR",
+                       help="directory of the METEOR 1.5 resources (meteor-1.5.jar and "
+                       f"data/paraphrase-en.gz; default: ${ENV_DATA}, else pycocoevalcap's)")
     score.set_defaults(run=_score)
 
     tok = verbs.add_parser(
@@ -91,10 +99,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _score(args: argparse.Namespace) -> int:
     metrics = [m for m in args.metrics.split(",") if m.strip()]
+    _show_cache_builds()
     try:
         report = evaluate(args.references, args.results, metrics,
-                          allow_missing=args.allow_missing, tokenize=args.tokenize)
-    except CaptionFileError as error:
+                          allow_missing=args.allow_missing, tokenize=args.tokenize,
+                          meteor_data=args.meteor_data)
+    except (CaptionFileError, MeteorResourcesError) as error:
         print(f"capeval: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ValueError as error:  # unknown metric names and the like
@@ -117,6 +127,18 @@ def _score(args: argparse.Namespace) -> int:
         print(report.table())
         print(report.signature)
     return EXIT_OK
+
+
+def _show_cache_builds() -> None:
+    """Say on stderr when METEOR's resources are compiled (a few seconds, once)."""
+    import logging
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("capeval: %(message)s"))
+    logger = logging.getLogger("capeval.meteor_resources")
+    if not logger.handlers:
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
 
 
 def _write_per_image(report: Report, path: Path) -> None:

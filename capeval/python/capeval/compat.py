@@ -12,9 +12,10 @@
 
 The same names as the original (`params['image_id']`, `evaluate()`, `eval`, `evalImgs`,
 `imgToEval`), the same numbers, and plain file paths work as well as pycocotools `COCO`
-objects. Differences: METEOR and SPICE are not computed (yet), bad input raises a
-`capeval.io.CaptionFileError` naming the problem instead of an `AssertionError`, and
-nothing is written into the installed package.
+objects. METEOR is capeval's own (no Java; its resources come from an installed
+pycocoevalcap or `CAPEVAL_METEOR_DATA`, see `capeval.Meteor`). Differences: SPICE is not
+computed, bad input raises a `capeval.io.CaptionFileError` naming the problem instead
+of an `AssertionError`, and nothing is written into the installed package.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any
 from capeval import io
 from capeval.evaluation import evaluate
 
-METHODS = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "ROUGE_L", "CIDEr")
+METHODS = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "METEOR", "ROUGE_L", "CIDEr")
 
 
 class COCOEvalCap:
@@ -63,7 +64,7 @@ class COCOEvalCap:
             )])
         if self.verbose:
             print("tokenization...")
-            print("computing Bleu, ROUGE_L, CIDEr scores...")
+            print("computing Bleu, METEOR, ROUGE_L, CIDEr scores...")
         report = evaluate(references, results)
         self.eval = {m: report.scores[m] for m in METHODS}
         self.imgToEval = {

@@ -19,6 +19,7 @@ memory-map that file in milliseconds.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -116,12 +117,25 @@ class MeteorResources:
         files = [self.texts_from] if self.texts_from.is_file() else [
             self.texts_from / p for p in TEXTS.values()]
         for path in [*files, self.paraphrases]:
-            try:
-                with path.open("rb") as f:
-                    digest.update(hashlib.file_digest(f, "sha256").digest())
-            except OSError as error:
-                raise MeteorResourcesError(f"{path}: {error.strerror}. " + HOW_TO_GET) from error
+            digest.update(_file_digest(path))
         return digest.hexdigest()
+
+
+_digests: dict[tuple[str, int, int], bytes] = {}
+
+
+def _file_digest(path: Path) -> bytes:
+    """SHA-256 of a file, remembered while its size and modification time stay the same
+    (hashing the 62 MB paraphrase table takes ~0.1 s: once per process, not per use)."""
+    try:
+        stat = path.stat()
+        key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+        if key not in _digests:
+            with path.open("rb") as f:
+                _digests[key] = hashlib.file_digest(f, "sha256").digest()
+        return _digests[key]
+    except OSError as error:
+        raise MeteorResourcesError(f"{path}: {error.strerror}. " + HOW_TO_GET) from error
 
 
 def _pycocoevalcap_meteor_dir() -> Path | None:
@@ -167,7 +181,8 @@ def _open_or_build(resources: MeteorResources, path: Path) -> _core.MeteorScorer
             return _core.MeteorScorer(path)
         except ValueError as error:  # damaged or from another version: build it again
             log.warning("METEOR resource cache %s is unusable (%s); rebuilding it", path, error)
-    log.info("compiling METEOR's resources from %s into %s (once)", resources.texts_from, path)
+    log.info("compiling METEOR's resources from %s into %s (once; a few seconds)",
+             resources.texts_from, path)
     texts = resources.texts()
     # Written aside and renamed: readers never see a half-written file, and a file that
     # is mapped is never written in place.
@@ -185,5 +200,6 @@ def _open_or_build(resources: MeteorResources, path: Path) -> _core.MeteorScorer
             f"cannot compile METEOR's resources from {resources.texts_from} and "
             f"{resources.paraphrases}: {error}. " + HOW_TO_GET) from error
     finally:
-        partial.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            partial.unlink(missing_ok=True)
     return _core.MeteorScorer(path)

@@ -190,6 +190,8 @@ def _serve(args: argparse.Namespace) -> int:
     from capeval.server.main import create_app
 
     settings = _settings(args)
+    if (problem := _meteor_problem()) is not None:
+        return _error(problem)
     migrate(settings.database_url)
     url = f"http://{args.host}:{args.port}"
     if args.demo:
@@ -214,6 +216,18 @@ def _serve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _meteor_problem() -> str | None:
+    """Why METEOR cannot score here (its resources are missing), or None."""
+    from capeval.meteor_resources import MeteorResourcesError
+    from capeval.server.services.scoring import check_meteor_resources
+
+    try:
+        check_meteor_resources()
+    except MeteorResourcesError as error:
+        return f"the server scores METEOR, but {error}"
+    return None
+
+
 def _worker(args: argparse.Namespace) -> int:
     import logging
 
@@ -224,6 +238,8 @@ def _worker(args: argparse.Namespace) -> int:
     if settings.backend != "postgresql":
         return _error(f"{settings.database_url}: workers need PostgreSQL; a SQLite server "
                       f"scores in its own process (capeval serve), no worker needed")
+    if (problem := _meteor_problem()) is not None:
+        return _error(problem)
     configure_logging(settings.log_format, settings.log_level)
     logging.getLogger("capeval").info("scoring worker started")
     jobs = ProcrastinateQueue(settings.database_url)

@@ -29,6 +29,7 @@ from capeval.server.core.config import Settings, load_settings
 from capeval.server.core.db import make_engine, migrate, session_factory
 from capeval.server.core.logs import configure_logging
 from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
+from capeval.server.services.scoring import check_meteor_resources
 from capeval.server.services.submissions import SubmissionRefused
 from capeval.server.web import pages
 
@@ -51,6 +52,7 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        check_meteor_resources()
         if settings.migrate:
             migrate(settings.database_url)
         # Requests hold at most database_pool_size sessions at once (api/deps.py:

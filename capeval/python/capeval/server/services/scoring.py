@@ -26,6 +26,13 @@ from capeval.server.models import (
 )
 
 
+def check_meteor_resources() -> None:
+    """Fail at start-up rather than at the first submission when METEOR's resources are
+    missing (`capeval.MeteorResourcesError` says how to get them); on a first start this
+    compiles their cache (a few seconds)."""
+    capeval.Meteor()
+
+
 def score_submission(sessions: sessionmaker[Session], submission_id: int) -> Status:
     """Score the submission if it is queued (or was left scoring by a crashed job);
     returns its status afterwards."""
