@@ -51,7 +51,7 @@ def _tokenized(name: str) -> tuple[list[int], dict[int, list[str]], dict[int, li
 
 
 def child_official(name: str) -> dict:
-    ids, gts, hyps = _tokenized(name)
+    _, gts, hyps = _tokenized(name)
     from pycocoevalcap.meteor.meteor import Meteor
 
     start = time.perf_counter()

@@ -66,10 +66,10 @@ def test_missing_resources_say_how_to_get_them(tmp_path, monkeypatch):
     monkeypatch.setattr(meteor_resources, "_pycocoevalcap_meteor_dir", lambda: None)
     with pytest.raises(MeteorResourcesError, match=r"pip install 'capeval\[meteor\]'"):
         capeval.Meteor()
-    with pytest.raises(MeteorResourcesError, match="holds neither meteor-1.5.jar"):
+    with pytest.raises(MeteorResourcesError, match=r"holds neither meteor-1\.5\.jar"):
         MeteorResources.find(tmp_path)
     (tmp_path / "meteor-1.5.jar").write_bytes(b"")
-    with pytest.raises(MeteorResourcesError, match="no data/paraphrase-en.gz"):
+    with pytest.raises(MeteorResourcesError, match=r"no data/paraphrase-en\.gz"):
         MeteorResources.find(tmp_path)
     with pytest.raises(MeteorResourcesError, match="not a directory"):
         MeteorResources.find(tmp_path / "nowhere")
