@@ -17,21 +17,13 @@ Then the reward path: a CiderD prepared from all val2014 references scores batch
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import resource
-import subprocess
-import sys
 import time
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
-DATA = Path(os.environ.get("CAPEVAL_COCO_DATA", REPO.parent / "shared" / "data" / "coco-val2014"))
-DATASETS = {
-    "heldout_human": ("captions_val2014_refs4.json", "results_val2014_heldout_human.json"),
-    "fakecap1000": ("captions_val2014.json", "results_val2014_fakecap1000.json"),
-}
+from bench_common import DATA, DATASETS, run_child, serve_child
+
 KEYS = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "ROUGE_L", "CIDEr")
 METRICS = ("bleu", "rouge_l", "cider_d")  # what the official side runs here
 
@@ -120,30 +112,23 @@ def child_reward(batch: int, batches: int) -> dict:
             "peak_mib": _peak_mib(resource.RUSAGE_SELF)}
 
 
-def _run_child(*args: str) -> dict:
-    out = subprocess.run([sys.executable, __file__, "--child", *args], check=True,
-                         capture_output=True, text=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fakecap1000 and fewer repeats")
     parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        kind, *rest = args.child
-        result = {"official": lambda: child_official(rest[0]),
-                  "capeval": lambda: child_capeval(rest[0], int(rest[1])),
-                  "reward": lambda: child_reward(int(rest[0]), int(rest[1]))}[kind]()
-        print(json.dumps(result))
+        serve_child(args.child, {
+            "official": child_official,
+            "capeval": lambda name, repeats: child_capeval(name, int(repeats)),
+            "reward": lambda batch, batches: child_reward(int(batch), int(batches))})
         return
 
     name = "fakecap1000" if args.quick else "heldout_human"
     print(f"capeval vs pycocoevalcap 1.2 on {name} ({platform.processor() or platform.machine()},"
           f" {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')})")
-    official = _run_child("official", name)
-    ours = _run_child("capeval", name, "1" if args.quick else "5")
+    official = run_child(__file__, "official", name)
+    ours = run_child(__file__, "capeval", name, "1" if args.quick else "5")
     worst = max(abs(ours["scores"][k] - official["scores"][k]) for k in KEYS)
     print("| | pycocoevalcap 1.2 | capeval | ratio |")
     print("| --- | ---: | ---: | ---: |")
@@ -158,7 +143,7 @@ def main() -> None:
     print(f"official stages: {stages}")
     print(f"capeval from the JSON files (loading and validation included): "
           f"{ours['from_files_seconds']:.2f} s; repeats {ours['all_seconds']}")
-    reward = _run_child("reward", "5000", "5" if args.quick else "50")
+    reward = run_child(__file__, "reward", "5000", "5" if args.quick else "50")
     print(f"reward path: CiderD prepared from 202,654 val2014 references in "
           f"{reward['build_seconds']:.2f} s; batches of {reward['batch']} hypotheses: "
           f"{reward['batches_per_second']:.1f} batches/s "

@@ -17,21 +17,13 @@ information, how long compiling the cache takes the first time (once per machine
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
-DATA = Path(os.environ.get("CAPEVAL_COCO_DATA", REPO.parent / "shared" / "data" / "coco-val2014"))
-DATASETS = {
-    "heldout_human": ("captions_val2014_refs4.json", "results_val2014_heldout_human.json"),
-    "fakecap1000": ("captions_val2014.json", "results_val2014_fakecap1000.json"),
-}
+from bench_common import DATA, DATASETS, run_child, serve_child
 
 
 def _tokenized(name: str) -> tuple[list[int], dict[int, list[str]], dict[int, list[str]]]:
@@ -84,33 +76,24 @@ def child_build() -> dict:
     return {"seconds": seconds, "bytes": size}
 
 
-def _run_child(*args: str) -> dict:
-    out = subprocess.run([sys.executable, __file__, "--child", *args], check=True,
-                         capture_output=True, text=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fakecap1000 instead of val2014")
     parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        kind, *rest = args.child
-        result = {"official": lambda: child_official(rest[0]),
-                  "capeval": lambda: child_capeval(rest[0]),
-                  "build": child_build}[kind]()
-        print(json.dumps(result))
+        serve_child(args.child, {"official": child_official, "capeval": child_capeval,
+                                 "build": child_build})
         return
 
     name = "fakecap1000" if args.quick else "heldout_human"
     print(f"METEOR: capeval vs pycocoevalcap 1.2 (meteor-1.5.jar) on {name} "
           f"({platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"{time.strftime('%Y-%m-%d')})")
-    build = _run_child("build")  # also leaves nothing behind: its own cache directory
-    _run_child("capeval", name)  # make sure the default cache exists before timing
-    official = _run_child("official", name)
-    ours = _run_child("capeval", name)
+    build = run_child(__file__, "build")  # also leaves nothing behind: its own cache directory
+    run_child(__file__, "capeval", name)  # make sure the default cache exists before timing
+    official = run_child(__file__, "official", name)
+    ours = run_child(__file__, "capeval", name)
     per_image = max(abs(a - b) for a, b in zip(ours["per_image"], official["per_image"],
                                                strict=True))
     print("| | pycocoevalcap 1.2 | capeval | ratio |")
