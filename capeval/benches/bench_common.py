@@ -15,6 +15,7 @@ DATA = Path(os.environ.get("CAPEVAL_COCO_DATA", REPO.parent / "shared" / "data" 
 DATASETS = {
     "heldout_human": ("captions_val2014_refs4.json", "results_val2014_heldout_human.json"),
     "fakecap1000": ("captions_val2014.json", "results_val2014_fakecap1000.json"),
+    "mismatched": ("captions_val2014.json", "results_val2014_mismatched.json"),
 }
 
 

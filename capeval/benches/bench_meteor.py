@@ -3,6 +3,7 @@ wrapper), side by side in one run, on the same tokenized captions.
 
     uv run python capeval/benches/bench_meteor.py            # heldout_human vs refs4
     uv run python capeval/benches/bench_meteor.py --quick    # fakecap1000, a smoke run
+    uv run python capeval/benches/bench_meteor.py --dataset mismatched
 
 Both sides get the captions PTB-tokenized (by capeval's tokenizer, identical to the
 official one on these files) and each runs in a fresh subprocess:
@@ -79,6 +80,8 @@ def child_build() -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fakecap1000 instead of val2014")
+    parser.add_argument("--dataset", choices=DATASETS, default="heldout_human",
+                        help="which corpus (default: heldout_human vs refs4)")
     parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -86,7 +89,7 @@ def main() -> None:
                                  "build": child_build})
         return
 
-    name = "fakecap1000" if args.quick else "heldout_human"
+    name = "fakecap1000" if args.quick else args.dataset
     print(f"METEOR: capeval vs pycocoevalcap 1.2 (meteor-1.5.jar) on {name} "
           f"({platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"{time.strftime('%Y-%m-%d')})")

@@ -193,3 +193,15 @@ def test_score_cli_reports_all_seven_official_metrics(tmp_path):
     assert list(scores) == ["Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "METEOR", "ROUGE_L",
                             "CIDEr"]
     assert scores["METEOR"] == 0.19525467177780284  # the official demo's value
+
+
+def test_score_cli_without_resources_exits_2_saying_how_to_get_them(tmp_path):
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    out = subprocess.run(
+        [sys.executable, "-m", "capeval.cli", "score",
+         str(examples / "captions_val2014_fakecap1000_refs.json"),
+         str(examples / "results_val2014_fakecap1000.json")],
+        capture_output=True, text=True, env={**os.environ, "CAPEVAL_METEOR_DATA": str(tmp_path)})
+    assert out.returncode == 2
+    assert str(tmp_path) in out.stderr and "pip install 'capeval[meteor]'" in out.stderr
+    assert "Traceback" not in out.stderr
