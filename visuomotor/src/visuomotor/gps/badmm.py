@@ -1,0 +1,48 @@
+"""The BADMM pieces of guided policy search (Appendix A.1 of the paper).
+
+GPS asks the controllers p and the policy pi to agree, E_p[u_t] = E_pi[u_t] at every
+step, and enforces it with a Lagrangian: the trajectory step minimises
+E_p[c + lambda_t^T u_t] (plus nu_t times a KL to the policy), the policy step fits the
+network, and the dual step moves lambda_t by the remaining disagreement, scaled by
+nu_t, whose schedule follows how far each step's KL(p || pi) is from the others.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from visuomotor.trajopt import QuadraticCost
+
+#: The dual step size: 0.1 is more stable than 1.0 (the paper's choice).
+ALPHA = 0.1
+#: The initial weight of the KL term at every step.
+NU_INITIAL = 0.01
+
+
+def dual_step(lam: jax.Array, nu: jax.Array, controller_mean: jax.Array,
+              policy_mean: jax.Array, alpha: float = ALPHA) -> jax.Array:
+    """lambda_t + alpha * nu_t * (E_p[u_t] - E_pi[u_t]): shapes (T, dU), nu (T,).
+
+    The means are the actions of the controllers and of the policy on the same states,
+    averaged over samples."""
+    return lam + alpha * nu[:, None] * (controller_mean - policy_mean)
+
+
+def dual_cost(cost: QuadraticCost, lam: jax.Array) -> QuadraticCost:
+    """The trajectory step's cost c + lambda_t^T u_t (z = [x; u], lam (T, dU))."""
+    dU = lam.shape[-1]
+    return QuadraticCost(C=cost.C, c=cost.c.at[:, -dU:].add(lam), const=cost.const)
+
+
+def update_nu(nu: jax.Array, kl_per_step: jax.Array, *, double_above: float = 0.0,
+              halve_below: float = 2.0) -> jax.Array:
+    """The nu_t schedule: double nu_t where step t's KL(p || pi) is above the mean over
+    steps plus `double_above` standard deviations, halve it where it is below the mean
+    minus `halve_below` standard deviations (the paper: 0 and 2; the authors' code
+    uses 0.5 and 1)."""
+    kl = jnp.asarray(kl_per_step)
+    mean, std = jnp.mean(kl), jnp.std(kl)
+    factor = jnp.where(kl > mean + double_above * std, 2.0,
+                       jnp.where(kl < mean - halve_below * std, 0.5, 1.0))
+    return nu * factor

@@ -1,0 +1,17 @@
+"""Neural-network policies of guided policy search: a Gaussian around any network, with
+an observation-independent covariance (Section 4 of the paper), trained by supervised
+learning on the controllers' actions weighted by their precisions.
+"""
+
+from visuomotor.policy.gaussian import GaussianPolicy, covariance_from_precisions
+from visuomotor.policy.networks import MLP
+from visuomotor.policy.training import TrainingSettings, fit, weighted_loss
+
+__all__ = [
+    "MLP",
+    "GaussianPolicy",
+    "TrainingSettings",
+    "covariance_from_precisions",
+    "fit",
+    "weighted_loss",
+]

@@ -1,0 +1,136 @@
+"""The Gaussian policy of guided policy search: pi(u | o) = N(mu(o), Sigma).
+
+`mu` is any Flax NNX network applied to normalised observations; Sigma does not depend
+on the observation. In BADMM GPS it has a closed form, the inverse of the controllers'
+mean precision (`covariance_from_precisions`), so only `mu` is trained.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import nnx
+
+from visuomotor.policy.networks import MLP
+
+
+class Statistic(nnx.Variable):
+    """State of the policy that training does not touch (normalisation, covariance)."""
+
+
+class GaussianPolicy(nnx.Module):
+    """N(network((o - obs_mean) / obs_scale), cov) over actions of size `action_dim`."""
+
+    def __init__(self, network: nnx.Module, obs_dim: int, action_dim: int, *,
+                 spec: dict[str, Any] | None = None) -> None:
+        self.network = network
+        self.obs_mean = Statistic(jnp.zeros(obs_dim, jnp.float32))
+        self.obs_scale = Statistic(jnp.ones(obs_dim, jnp.float32))
+        self.normalized = Statistic(jnp.array(False))
+        self.cov = Statistic(jnp.eye(action_dim, dtype=jnp.float64))
+        #: How to build the network again (`load`), as JSON (a static attribute must be
+        #: hashable); "null" for networks built elsewhere.
+        self.spec = json.dumps(spec)
+
+    @classmethod
+    def mlp(cls, obs_dim: int, action_dim: int, hidden: tuple[int, ...] = (40, 40), *,
+            activation: str = "relu", seed: int = 0) -> GaussianPolicy:
+        """A policy around `MLP(obs_dim, action_dim, hidden, activation)`."""
+        spec = {"kind": "mlp", "obs_dim": obs_dim, "action_dim": action_dim,
+                "hidden": list(hidden), "activation": activation, "seed": seed}
+        network = MLP(obs_dim, action_dim, hidden, activation=activation,
+                      rngs=nnx.Rngs(seed))
+        return cls(network, obs_dim, action_dim, spec=spec)
+
+    @property
+    def obs_dim(self) -> int:
+        return self.obs_mean.get_value().shape[0]
+
+    @property
+    def action_dim(self) -> int:
+        return self.cov.get_value().shape[0]
+
+    def set_normalization(self, observations: jax.Array) -> None:
+        """Normalise inputs by the mean and standard deviation of `observations` (M, dO)
+        (done once, on the first training data, so that the network's inputs keep their
+        meaning from one iteration to the next); constant inputs are only centred."""
+        obs = jnp.asarray(observations, jnp.float64).reshape(-1, self.obs_dim)
+        std = jnp.std(obs, axis=0)
+        self.obs_mean.set_value(jnp.mean(obs, axis=0).astype(jnp.float32))
+        self.obs_scale.set_value(jnp.where(std > 1e-8, std, 1.0).astype(jnp.float32))
+        self.normalized.set_value(jnp.array(True))
+
+    def mean(self, observations: jax.Array) -> jax.Array:
+        """mu(o) for observations (..., dO)."""
+        obs = jnp.asarray(observations, jnp.float32)
+        x = (obs - self.obs_mean.get_value()) / self.obs_scale.get_value()
+        return self.network(x)
+
+    @property
+    def chol(self) -> jax.Array:
+        return jnp.linalg.cholesky(self.cov.get_value())
+
+    @property
+    def precision(self) -> jax.Array:
+        return jnp.linalg.inv(self.cov.get_value())
+
+    def act(self, observation: jax.Array, noise: jax.Array) -> jax.Array:
+        """An action for one observation (dO,) and standard-normal noise (dU,)."""
+        return self.mean(observation).astype(jnp.float64) + self.chol @ noise
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the policy's state (and, for MLPs, how to rebuild it) to an `.npz` file."""
+        arrays = {key: np.asarray(value) for key, value in _flat_state(self).items()}
+        np.savez(path, **arrays, __spec__=np.array(self.spec))
+
+    def load_state(self, path: str | os.PathLike[str]) -> None:
+        """Fill this policy (of the same architecture) from a file written by `save`."""
+        with np.load(path) as data:
+            flat = {key: data[key] for key in data.files if key != "__spec__"}
+        expected = set(_flat_state(self))
+        if expected != set(flat):
+            raise ValueError(f"{path}: holds {sorted(set(flat) ^ expected)[:5]} that this "
+                             "policy's architecture does not (or lacks them). Fix: load it "
+                             "into a policy built with the same network.")
+        # Keys are paths like "network/layers/0/kernel": list indices back to ints.
+        pure = nnx.traversals.unflatten_mapping({
+            tuple(int(k) if k.isdigit() else k for k in key.split("/")): jnp.asarray(value)
+            for key, value in flat.items()})
+        state = nnx.state(self)
+        nnx.replace_by_pure_dict(state, pure)
+        nnx.update(self, state)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> GaussianPolicy:
+        """A policy saved by `save`, its MLP rebuilt from the file."""
+        with np.load(path) as data:
+            spec = json.loads(str(data["__spec__"]))
+        if not spec or spec.get("kind") != "mlp":
+            raise ValueError(f"{Path(path)}: the network was not an MLP built by "
+                             "GaussianPolicy.mlp. Fix: build the policy yourself and call "
+                             "load_state(path).")
+        policy = cls.mlp(spec["obs_dim"], spec["action_dim"], tuple(spec["hidden"]),
+                         activation=spec["activation"], seed=spec["seed"])
+        policy.load_state(path)
+        return policy
+
+
+def _flat_state(module: nnx.Module) -> dict[str, Any]:
+    """The module's state as {"network/layers/0/kernel": array, ...}."""
+    flat = nnx.traversals.flatten_mapping(nnx.to_pure_dict(nnx.state(module)))
+    return {"/".join(map(str, path)): value for path, value in flat.items()}
+
+
+def covariance_from_precisions(precisions: jax.Array) -> jax.Array:
+    """The policy covariance minimising the KL terms in closed form: the inverse of the
+    controllers' precisions averaged over samples and steps (..., dU, dU)."""
+    prec = jnp.asarray(precisions, jnp.float64)
+    mean = jnp.mean(prec.reshape(-1, *prec.shape[-2:]), axis=0)
+    cov = jnp.linalg.inv(0.5 * (mean + mean.T))
+    return 0.5 * (cov + cov.T)

@@ -1,0 +1,54 @@
+"""BADMM's dual step and nu_t schedule, on their own and driving real LQR trajectory
+steps."""
+
+from __future__ import annotations
+
+import itertools
+
+import jax.numpy as jnp
+import numpy as np
+
+from visuomotor.dynamics import LinearDynamics
+from visuomotor.gps import dual_cost, dual_step, update_nu
+from visuomotor.trajopt import QuadraticCost, lqr_backward
+
+
+def test_nu_doubles_above_the_mean_and_halves_two_deviations_below():
+    kl = jnp.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 5.0, -20.0])
+    nu = jnp.full(10, 0.01)
+    new = np.asarray(update_nu(nu, kl))
+    mean, std = float(jnp.mean(kl)), float(jnp.std(kl))
+    assert mean < 1.0 and -20.0 < mean - 2 * std < 1.0  # the case is what it claims
+    np.testing.assert_allclose(new[:8], 0.02)  # above the mean: doubled
+    np.testing.assert_allclose(new[8], 0.02)
+    np.testing.assert_allclose(new[9], 0.005)  # two deviations below: halved
+    # The authors' code's thresholds: above mean + 0.5 std doubles, below mean - 1 std halves.
+    code = np.asarray(update_nu(nu, kl, double_above=0.5, halve_below=1.0))
+    np.testing.assert_allclose(code, [0.01] * 8 + [0.02, 0.005])
+
+
+def test_equal_kls_leave_nu_alone():
+    nu = jnp.array([0.01, 0.04, 0.1])
+    np.testing.assert_array_equal(update_nu(nu, jnp.full(3, 2.0)), nu)
+
+
+def test_dual_step_moves_the_controller_towards_the_policy():
+    """A 1-D trajectory step (state held at 0, cost 1/2 u^2 + lambda u, solved by the real
+    LQR) against a policy that wants u = 1 at every step: each dual step shrinks the
+    disagreement, and they converge (here by the factor 1 - alpha nu = 0.9 a step)."""
+    T = 5
+    cost = QuadraticCost(C=jnp.broadcast_to(jnp.diag(jnp.array([1.0, 1.0])), (T, 2, 2)),
+                         c=jnp.zeros((T, 2)), const=jnp.zeros(T))
+    dynamics = LinearDynamics(F=jnp.broadcast_to(jnp.array([[1.0, 0.0]]), (T, 1, 2)),
+                              f=jnp.zeros((T, 1)), cov=jnp.full((T, 1, 1), 1e-6))
+    policy_mean = jnp.ones((T, 1))
+    lam, nu = jnp.zeros((T, 1)), jnp.ones(T)
+    gaps = []
+    for _ in range(30):
+        controller = lqr_backward(dual_cost(cost, lam), dynamics).controller
+        controller_mean = controller.k  # the state stays at 0, so E_p[u_t] = k_t
+        gaps.append(float(jnp.max(jnp.abs(controller_mean - policy_mean))))
+        lam = dual_step(lam, nu, controller_mean, policy_mean)
+    assert all(b < a for a, b in itertools.pairwise(gaps))
+    np.testing.assert_allclose(gaps[1] / gaps[0], 0.9, rtol=1e-9)
+    assert gaps[-1] < 0.05 * gaps[0]
