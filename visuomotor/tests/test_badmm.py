@@ -52,3 +52,33 @@ def test_dual_step_moves_the_controller_towards_the_policy():
     assert all(b < a for a, b in itertools.pairwise(gaps))
     np.testing.assert_allclose(gaps[1] / gaps[0], 0.9, rtol=1e-9)
     assert gaps[-1] < 0.05 * gaps[0]
+
+
+def test_a_linear_policy_linearises_to_itself():
+    """From 12 samples of 5 steps, the linearisation of a linear network recovers its
+    gains exactly (up to the 1e-6 regulariser), and its covariance is the policy's."""
+    from visuomotor.gps import linearize_policy
+    from visuomotor.policy import GaussianPolicy
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(12, 5, 3)) * 2.0 + 0.5
+    policy = GaussianPolicy.mlp(3, 2, hidden=(), seed=1)
+    policy.set_normalization(x.reshape(-1, 3))
+    cov = np.array([[0.5, 0.1], [0.1, 0.2]])
+    lin = linearize_policy(x, policy.mean(x), cov)
+    x_new = rng.normal(size=(7, 3))
+    predicted = np.einsum("tux,nx->ntu", np.asarray(lin.K), x_new) + np.asarray(lin.k)[None]
+    actual = np.asarray(policy.mean(x_new))[:, None, :]
+    np.testing.assert_allclose(predicted, np.broadcast_to(actual, predicted.shape), atol=1e-4)
+    np.testing.assert_allclose(lin.cov, np.broadcast_to(cov, (5, 2, 2)), atol=1e-5)
+
+
+def test_a_nonlinear_policy_adds_its_residual_to_the_covariance():
+    from visuomotor.gps import linearize_policy
+    from visuomotor.policy import GaussianPolicy
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(30, 4, 2)) * 3.0
+    policy = GaussianPolicy.mlp(2, 1, hidden=(32,), activation="tanh", seed=2)
+    lin = linearize_policy(x, policy.mean(x), np.eye(1) * 0.1)
+    assert np.all(np.asarray(lin.cov)[:, 0, 0] > 0.1)  # wider than the policy's own
