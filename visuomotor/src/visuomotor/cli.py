@@ -51,6 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--no-video", dest="video", action="store_false",
                        help="skip the GIF of the final controllers")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.add_argument("--workers", type=int, metavar="N",
+                       help="run rollouts on N Ray actors (default: the config's "
+                       "[sampling] workers; 0 = in this process); same samples either way")
+    train.add_argument("--ray-address", metavar="ADDR",
+                       help="an existing Ray cluster, e.g. auto or ray://head:10001 "
+                       "(default: start Ray on this machine)")
     train.set_defaults(run=_train)
 
     plot = verbs.add_parser(
@@ -111,6 +117,12 @@ def _train(args: argparse.Namespace) -> int:
                 raise ConfigError("--iterations must be at least 1")
             changes["algorithm"] = config.algorithm.__class__(
                 **{**vars(config.algorithm), "iterations": args.iterations})
+        if args.workers is not None or args.ray_address is not None:
+            if args.workers is not None and args.workers < 0:
+                raise ConfigError("--workers must be 0 (serial) or more")
+            changes["sampling"] = config.sampling.__class__(
+                workers=config.sampling.workers if args.workers is None else args.workers,
+                ray_address=args.ray_address or config.sampling.ray_address)
         config = config.replace(**changes)
     except ConfigError as error:
         print(f"visuomotor: error: {error}", file=sys.stderr)

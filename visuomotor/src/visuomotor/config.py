@@ -58,6 +58,16 @@ class InitialControllerConfig:
 
 
 @dataclass(frozen=True)
+class SamplingConfig:
+    #: Ray actors running rollouts (one simulator each); 0 samples in this process.
+    #: Samples are the same either way (visuomotor.parallel).
+    workers: int = 0
+    #: An existing Ray cluster ("auto", "ray://head:10001", "127.0.0.1:6379"); empty:
+    #: start Ray on this machine when workers > 0.
+    ray_address: str = ""
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     name: str
     task: str
@@ -67,6 +77,7 @@ class ExperimentConfig:
     algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
     dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
     initial_controller: InitialControllerConfig = field(default_factory=InitialControllerConfig)
+    sampling: SamplingConfig = field(default_factory=SamplingConfig)
 
     def replace(self, **changes: Any) -> ExperimentConfig:
         return dataclasses.replace(self, **changes)

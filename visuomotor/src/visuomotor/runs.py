@@ -14,9 +14,12 @@ from visuomotor.config import ExperimentConfig, from_dict
 
 
 def _same_but_iterations(a: ExperimentConfig, b: ExperimentConfig) -> bool:
+    """Equal but for the number of iterations and where the rollouts run (which changes
+    no sample)."""
     def without_iterations(c: ExperimentConfig) -> dict[str, Any]:
         d = c.to_dict()
         d["algorithm"].pop("iterations")
+        d.pop("sampling")
         return d
 
     return without_iterations(a) == without_iterations(b)
@@ -39,7 +42,8 @@ class Run:
         run = cls(path)
         if resume and run.config_path.exists() and not _same_but_iterations(run.config(), config):
             raise ValueError(f"{run.config_path} differs from the config given. Fix: resume "
-                             f"with the same config (only the number of iterations may change).")
+                             f"with the same config (only the number of iterations and the "
+                             f"sampling workers may change).")
         run.config_path.write_text(json.dumps(config.to_dict(), indent=2))
         return run
 

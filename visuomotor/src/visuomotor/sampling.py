@@ -6,6 +6,7 @@ products, where dispatching JAX operations one at a time would cost more than th
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import jax
@@ -41,14 +42,43 @@ def controller_policy(controller: LinearGaussianController, noise: np.ndarray):
     return lambda t, obs: K[t] @ obs.x + k[t] + chol[t] @ noise[t]
 
 
+@functools.partial(jax.jit, static_argnums=(1, 2, 3))
+def _smooth_noises(keys: jax.Array, horizon: int, action_dim: int, sigma: float) -> jax.Array:
+    # One compiled call for all rollouts: drawing them one by one took a quarter of
+    # the sampling time on the arm (dispatching small JAX operations).
+    return jax.vmap(smooth_noise, in_axes=(0, None, None, None))(keys, horizon, action_dim,
+                                                                 sigma)
+
+
+def exploration_noise(key: jax.Array, n: int, horizon: int, action_dim: int,
+                      noise_sigma: float = 2.0, noisy: bool = True) -> list[np.ndarray]:
+    """The noise (T, dU) of each of `n` rollouts, drawn from `key` (zeros if not `noisy`):
+    drawn before any rollout runs, so that where they run changes nothing."""
+    if not noisy:
+        return [np.zeros((horizon, action_dim)) for _ in range(n)]
+    return list(np.asarray(_smooth_noises(jax.random.split(key, n), horizon, action_dim,
+                                          float(noise_sigma))))
+
+
 def sample(agent: Agent, condition: int, controller: LinearGaussianController, n: int,
            key: jax.Array, noise_sigma: float = 2.0, noisy: bool = True) -> SampleBatch:
     """`n` rollouts of `controller` with smoothed exploration noise drawn from `key`
     (zero noise if not `noisy`)."""
-    T, dU = controller.horizon, controller.action_dim
-    rollouts = []
-    for sample_key in jax.random.split(key, n):
-        noise = (np.asarray(smooth_noise(sample_key, T, dU, noise_sigma)) if noisy
-                 else np.zeros((T, dU)))
-        rollouts.append(rollout(agent, controller_policy(controller, noise), condition))
-    return SampleBatch.from_rollouts(rollouts)
+    noises = exploration_noise(key, n, controller.horizon, controller.action_dim,
+                               noise_sigma, noisy)
+    return SampleBatch.from_rollouts(
+        [rollout(agent, controller_policy(controller, noise), condition) for noise in noises])
+
+
+class SerialSampler:
+    """Rollouts one after another on one agent, in this process."""
+
+    def __init__(self, agent: Agent) -> None:
+        self.agent = agent
+
+    def sample(self, condition: int, controller: LinearGaussianController, n: int,
+               key: jax.Array, noise_sigma: float = 2.0, noisy: bool = True) -> SampleBatch:
+        return sample(self.agent, condition, controller, n, key, noise_sigma, noisy)
+
+    def close(self) -> None:
+        pass

@@ -29,16 +29,19 @@ def train(config: ExperimentConfig, runs_dir: str | os.PathLike[str] = "runs", *
     else:
         run.truncate_metrics(state.iteration)  # drop lines the checkpoint does not cover
     total = config.algorithm.iterations
-    with tqdm(total=total, initial=state.iteration, desc=config.name, unit="it",
-              disable=not progress, dynamic_ncols=True) as bar:
-        while state.iteration < total:
-            metrics = algorithm.iterate(state)
-            run.log(metrics)
-            _save_controllers(run, state)
-            run.save_checkpoint(state)
-            bar.set_postfix(distance=f"{np.mean(metrics['distance']):.3f}",
-                            kl=f"{np.mean(metrics['kl']):.1f}")
-            bar.update(1)
+    try:
+        with tqdm(total=total, initial=state.iteration, desc=config.name, unit="it",
+                  disable=not progress, dynamic_ncols=True) as bar:
+            while state.iteration < total:
+                metrics = algorithm.iterate(state)
+                run.log(metrics)
+                _save_controllers(run, state)
+                run.save_checkpoint(state)
+                bar.set_postfix(distance=f"{np.mean(metrics['distance']):.3f}",
+                                kl=f"{np.mean(metrics['kl']):.1f}")
+                bar.update(1)
+    finally:
+        algorithm.close()
     viz.learning_curve(run.metrics(), run.path / "learning_curve.png", title=config.name,
                        success_threshold=task.success_threshold)
     if video:

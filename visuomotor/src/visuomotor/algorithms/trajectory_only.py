@@ -35,7 +35,7 @@ from visuomotor.dynamics import (
     fit_initial_state,
 )
 from visuomotor.envs import Observation, Task
-from visuomotor.sampling import SampleBatch, sample
+from visuomotor.sampling import SampleBatch, SerialSampler
 
 
 def task_cost(task: Task, condition: int) -> SumCost:
@@ -71,6 +71,18 @@ def _mean_over_samples(a: jax.Array) -> jax.Array:
     return (jnp.full((n,), 1.0 / n, a.dtype) @ a.reshape(n, -1)).reshape(a.shape[1:])
 
 
+def make_sampler(config: ExperimentConfig, task: Task, agent):
+    """Serial sampling on `agent`, or Ray actors when `sampling.workers` > 0."""
+    s = config.sampling
+    if s.workers < 0:
+        raise ValueError(f"sampling.workers = {s.workers}: use 0 (serial) or more")
+    if s.workers == 0:
+        return SerialSampler(agent)
+    from visuomotor.parallel import RaySampler
+
+    return RaySampler(task, s.workers, s.ray_address or None)
+
+
 @dataclass
 class ConditionState:
     """What one condition carries from iteration to iteration."""
@@ -100,6 +112,11 @@ class TrajectoryOptimization:
         self.task = task
         self.agent = task.make_agent()
         self.costs = [task_cost(task, c) for c in range(task.num_conditions)]
+        self.sampler = make_sampler(config, task, self.agent)
+
+    def close(self) -> None:
+        """Stop the sampler's workers, if any."""
+        self.sampler.close()
 
     def initial_state(self) -> TrainingState:
         ic = self.config.initial_controller
@@ -157,7 +174,7 @@ class TrajectoryOptimization:
             return out
 
         for c, cs in enumerate(state.conditions):
-            batch = timed("sampling", sample, self.agent, c, cs.controller,
+            batch = timed("sampling", self.sampler.sample, c, cs.controller,
                           cfg.samples_per_condition, keys[c], cfg.noise_sigma)
             x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
             expansion = timed("cost", _mean_expansion, self.costs[c], x, u,

@@ -1,0 +1,99 @@
+"""Sampling on Ray actors gives the same samples as serial sampling, bit for bit."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from visuomotor import envs
+from visuomotor.controllers import initial_controller
+from visuomotor.parallel import RaySampler
+from visuomotor.sampling import SerialSampler
+
+
+@pytest.fixture(scope="module")
+def task():
+    return envs.make("peg2d", short=30)
+
+
+def _controller(task):
+    agent = task.make_agent()
+    x0 = np.asarray(agent.reset(0).x)
+    return initial_controller(x0, task.dU, task.T, task.dt,
+                              state_order=agent.actuated_state_order())
+
+
+def test_ray_and_serial_sampling_agree_bit_for_bit(task):
+    controller = _controller(task)
+    key = jax.random.PRNGKey(7)
+    serial = SerialSampler(task.make_agent())
+    with RaySampler(task, workers=2) as ray_sampler:
+        for condition in (0, 1):
+            a = serial.sample(condition, controller, 5, key)
+            b = ray_sampler.sample(condition, controller, 5, key)
+            for field in ("x", "u", "ee", "ee_jac"):
+                np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+            assert not np.array_equal(a.x[0], a.x[1])  # the noise differs per rollout
+
+
+def test_zero_workers_is_refused(task):
+    with pytest.raises(ValueError, match="serial"):
+        RaySampler(task, workers=0)
+
+
+def test_training_with_ray_workers_matches_serial_training(tmp_path):
+    """Two iterations of `visuomotor train` on peg2d, serial and on 2 Ray workers: the
+    same metrics (distances, costs, KL, eta) to the last bit, and the run can resume
+    with another number of workers."""
+    from visuomotor.config import from_dict
+    from visuomotor.train import train
+
+    base = {"name": "serial", "task": "peg2d", "task_options": {"short": 30},
+            "algorithm": {"iterations": 2, "samples_per_condition": 3}}
+    serial = train(from_dict(base), tmp_path, progress=False, video=False).metrics()
+    parallel_config = from_dict({**base, "name": "ray", "sampling": {"workers": 2}})
+    parallel = train(parallel_config, tmp_path, progress=False, video=False).metrics()
+    for a, b in zip(serial, parallel, strict=True):
+        for key in ("distance", "cost", "kl", "eta", "step_mult"):
+            assert a[key] == b[key], key
+    resumed = train(parallel_config.replace(
+        sampling=parallel_config.sampling.__class__(workers=0),
+        algorithm=parallel_config.algorithm.__class__(
+            **{**vars(parallel_config.algorithm), "iterations": 3})),
+        tmp_path, resume=True, progress=False, video=False)
+    assert len(resumed.metrics()) == 3
+
+
+def test_sampling_on_an_existing_ray_cluster(task):
+    """A Ray head started beforehand (as on a cluster), reached by its address."""
+    import os
+    import shutil
+    import socket
+    import subprocess
+    import sys
+    import tempfile
+
+    # Ray's sockets live under its temp dir: a pytest tmp_path is too long for them.
+    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
+
+    ray_cli = shutil.which("ray") or os.path.join(os.path.dirname(sys.executable), "ray")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "RAY_ENABLE_UV_RUN_RUNTIME_ENV": "0"}
+    subprocess.run([ray_cli, "start", "--head", f"--port={port}", "--num-cpus=2",
+                    "--node-ip-address=127.0.0.1", "--include-dashboard=false",
+                    "--disable-usage-stats", f"--temp-dir={temp}"],
+                   check=True, capture_output=True, env=env, timeout=120)
+    try:
+        controller = _controller(task)
+        key = jax.random.PRNGKey(3)
+        expected = SerialSampler(task.make_agent()).sample(1, controller, 4, key)
+        with RaySampler(task, workers=2, address=f"127.0.0.1:{port}") as sampler:
+            got = sampler.sample(1, controller, 4, key)
+        np.testing.assert_array_equal(got.x, expected.x)
+        np.testing.assert_array_equal(got.u, expected.u)
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], capture_output=True, env=env, timeout=120)
+        shutil.rmtree(temp, ignore_errors=True)
