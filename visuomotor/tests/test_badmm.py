@@ -82,3 +82,60 @@ def test_a_nonlinear_policy_adds_its_residual_to_the_covariance():
     policy = GaussianPolicy.mlp(2, 1, hidden=(32,), activation="tanh", seed=2)
     lin = linearize_policy(x, policy.mean(x), np.eye(1) * 0.1)
     assert np.all(np.asarray(lin.cov)[:, 0, 0] > 0.1)  # wider than the policy's own
+
+
+def _double_integrator(T=10, dt=0.1):
+    from visuomotor.controllers import LinearGaussianController
+    from visuomotor.costs import CostExpansion
+    from visuomotor.dynamics import InitialState
+
+    A = jnp.array([[1.0, dt], [0.0, 1.0]])
+    B = jnp.array([[0.0], [dt]])
+    dynamics = LinearDynamics(F=jnp.broadcast_to(jnp.concatenate([A, B], 1), (T, 2, 3)),
+                              f=jnp.zeros((T, 2)), cov=jnp.broadcast_to(1e-4 * jnp.eye(2),
+                                                                        (T, 2, 2)))
+    expansion = CostExpansion(l=jnp.zeros(T), lx=jnp.zeros((T, 2)), lu=jnp.zeros((T, 1)),
+                              lxx=jnp.broadcast_to(jnp.diag(jnp.array([1.0, 0.1])), (T, 2, 2)),
+                              luu=jnp.full((T, 1, 1), 0.01), lux=jnp.zeros((T, 1, 2)))
+    initial = InitialState(mean=jnp.array([1.0, 0.0]), cov=1e-2 * jnp.eye(2))
+    prev = LinearGaussianController.from_covariance(
+        jnp.zeros((T, 1, 2)), jnp.zeros((T, 1)), jnp.ones((T, 1, 1)))
+    policy = LinearGaussianController.from_covariance(
+        jnp.broadcast_to(jnp.array([[-2.0, -1.0]]), (T, 1, 2)), jnp.full((T, 1), 0.5),
+        jnp.full((T, 1, 1), 0.1))
+    return expansion, dynamics, initial, prev, policy
+
+
+def test_without_policy_terms_the_trajectory_step_is_the_plain_kl_step():
+    from visuomotor.gps import trajectory_cost
+    from visuomotor.trajopt import optimize, optimize_augmented, quadratic_cost
+
+    expansion, dynamics, initial, prev, policy = _double_integrator()
+    T = prev.horizon
+    plain = optimize(expansion, dynamics, initial, prev, epsilon=2.0)
+    cost = trajectory_cost(quadratic_cost(expansion), jnp.zeros((T, 1)), jnp.zeros(T), policy)
+    gps = optimize_augmented(cost, dynamics, initial, prev, 2.0, 1.0, jnp.zeros(T))
+    np.testing.assert_allclose(gps.controller.K, plain.controller.K, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(gps.controller.k, plain.controller.k, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(gps.eta, plain.eta, rtol=1e-9)
+
+
+def test_a_heavier_kl_to_the_policy_pulls_the_controller_to_it():
+    """With nu_t large the trajectory step's controller becomes the linearised policy;
+    with nu_t small it stays the cost's own optimum. The bound on KL(p || p_prev) holds
+    either way."""
+    from visuomotor.gps import trajectory_cost
+    from visuomotor.trajopt import optimize_augmented, quadratic_cost
+
+    expansion, dynamics, initial, prev, policy = _double_integrator()
+    T = prev.horizon
+    gaps = []
+    for nu in (1e-3, 1.0, 1e3):
+        cost = trajectory_cost(quadratic_cost(expansion), jnp.zeros((T, 1)), jnp.full(T, nu),
+                               policy)
+        result = optimize_augmented(cost, dynamics, initial, prev, 50.0, 1.0, jnp.full(T, nu))
+        assert float(result.kl) <= 50.0 * 1.1
+        gaps.append(float(jnp.max(jnp.abs(result.controller.K - policy.K))
+                          + jnp.max(jnp.abs(result.controller.k - policy.k))))
+    assert gaps[0] > gaps[1] > gaps[2]
+    assert gaps[2] < 0.05 * gaps[0]

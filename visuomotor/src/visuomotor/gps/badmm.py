@@ -12,7 +12,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from visuomotor.trajopt import QuadraticCost
+from visuomotor.controllers import LinearGaussianController
+from visuomotor.trajopt import QuadraticCost, neg_log_prev
 
 #: The dual step size: 0.1 is more stable than 1.0 (the paper's choice).
 ALPHA = 0.1
@@ -33,6 +34,20 @@ def dual_cost(cost: QuadraticCost, lam: jax.Array) -> QuadraticCost:
     """The trajectory step's cost c + lambda_t^T u_t (z = [x; u], lam (T, dU))."""
     dU = lam.shape[-1]
     return QuadraticCost(C=cost.C, c=cost.c.at[:, -dU:].add(lam), const=cost.const)
+
+
+def trajectory_cost(cost: QuadraticCost, lam: jax.Array, nu: jax.Array,
+                    policy: LinearGaussianController) -> QuadraticCost:
+    """The cost of BADMM's trajectory step before the eta scaling: c + lambda_t^T u_t
+    - nu_t log pi(u_t | x_t), pi the policy linearised around the samples
+    (`linearize_policy`). Solve it with `trajopt.optimize_augmented(..., nu=nu)`, which
+    adds the bound on KL(p || p_prev) and weighs the entropy by eta + nu_t."""
+    with_dual = dual_cost(cost, lam)
+    policy_nll = neg_log_prev(policy)
+    nu = jnp.asarray(nu, cost.C.dtype)
+    return QuadraticCost(C=with_dual.C + nu[:, None, None] * policy_nll.C,
+                         c=with_dual.c + nu[:, None] * policy_nll.c,
+                         const=with_dual.const + nu * policy_nll.const)
 
 
 def update_nu(nu: jax.Array, kl_per_step: jax.Array, *, double_above: float = 0.0,

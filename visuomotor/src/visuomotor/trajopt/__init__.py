@@ -16,6 +16,7 @@ from visuomotor.trajopt.eta import (
     TrajOptError,
     TrajOptResult,
     optimize,
+    optimize_augmented,
     optimize_batch,
 )
 from visuomotor.trajopt.expansion import absolute_expansion
@@ -62,6 +63,7 @@ __all__ = [
     "neg_log_prev",
     "new_step_mult",
     "optimize",
+    "optimize_augmented",
     "optimize_batch",
     "quadratic_cost",
     "trajectory_kl",

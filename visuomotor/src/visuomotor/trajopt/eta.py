@@ -35,7 +35,7 @@ from visuomotor.dynamics.linear import InitialState, LinearDynamics
 from visuomotor.pytree import pytree_dataclass
 from visuomotor.trajopt.forward import forward
 from visuomotor.trajopt.kl import trajectory_kl
-from visuomotor.trajopt.lqr import backward, quadratic_cost
+from visuomotor.trajopt.lqr import QuadraticCost, backward, quadratic_cost
 
 if TYPE_CHECKING:
     from visuomotor.costs import CostExpansion
@@ -85,13 +85,24 @@ def _search(
     epsilon: jax.Array,
     eta0: jax.Array,
 ) -> TrajOptResult:
-    qcost = quadratic_cost(cost)
+    return _search_quadratic(quadratic_cost(cost), dynamics, initial, prev, epsilon, eta0)
+
+
+def _search_quadratic(
+    qcost: QuadraticCost,
+    dynamics: LinearDynamics,
+    initial: InitialState,
+    prev: LinearGaussianController,
+    epsilon: jax.Array,
+    eta0: jax.Array,
+    nu: jax.Array | None = None,
+) -> TrajOptResult:
     dtype = qcost.C.dtype
     epsilon = jnp.asarray(epsilon, dtype)
     eta_min, eta_max = jnp.asarray(ETA_MIN, dtype), jnp.asarray(ETA_MAX, dtype)
 
     def attempt(eta):
-        res = backward(qcost, dynamics, prev, eta)
+        res = backward(qcost, dynamics, prev, eta, nu)
         marg = forward(res.controller, dynamics, initial)
         kl = trajectory_kl(res.controller, prev, marg.mu, marg.sigma)
         return res, marg, kl
@@ -138,6 +149,7 @@ def _search(
 
 
 _search_jit = jax.jit(_search)
+_search_quadratic_jit = jax.jit(_search_quadratic)
 
 
 def optimize(
@@ -162,7 +174,30 @@ def optimize(
     (see `visuomotor.trajopt.lqr`). With check=True (needs concrete values: not under
     jit/vmap) a PD failure raises `TrajOptError`; otherwise inspect `result.failed`.
     """
-    result = _search_jit(cost, dynamics, initial, prev, epsilon, eta0)
+    return _checked(_search_jit(cost, dynamics, initial, prev, epsilon, eta0), check)
+
+
+def optimize_augmented(
+    cost: QuadraticCost,
+    dynamics: LinearDynamics,
+    initial: InitialState,
+    prev: LinearGaussianController,
+    epsilon: float,
+    eta0: float,
+    nu: jax.Array,
+    *,
+    check: bool = True,
+) -> TrajOptResult:
+    """`optimize` for guided policy search's trajectory step: `cost` (a `QuadraticCost`)
+    already holds the task cost, the dual term lambda_t^T u and nu_t times -log of the
+    linearised policy; nu (T,) weighs that KL to the policy against the bound on
+    KL(p || p_prev), which the eta search enforces as before (`augmented_cost`)."""
+    result = _search_quadratic_jit(cost, dynamics, initial, prev, epsilon, eta0,
+                                   jnp.asarray(nu, cost.C.dtype))
+    return _checked(result, check)
+
+
+def _checked(result: TrajOptResult, check: bool) -> TrajOptResult:
     if check and bool(result.failed):
         raise TrajOptError(
             "no eta <= 1e16 gives a positive-definite Quu; "

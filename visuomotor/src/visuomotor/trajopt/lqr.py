@@ -97,13 +97,25 @@ def neg_log_prev(prev: LinearGaussianController) -> QuadraticCost:
 
 @jax.jit
 def augmented_cost(
-    cost: QuadraticCost, prev: LinearGaussianController, eta: jax.Array
+    cost: QuadraticCost, prev: LinearGaussianController, eta: jax.Array,
+    nu: jax.Array | None = None,
 ) -> QuadraticCost:
-    """The scaled dual cost c/eta - log p_prev (shapes as `QuadraticCost`); eta is a scalar."""
+    """The scaled dual cost c/eta - log p_prev (shapes as `QuadraticCost`); eta is a scalar.
+
+    With `nu` (T,), the weights of guided policy search's KL to the policy (whose
+    -nu_t log pi term `cost` then already holds): (c - eta log p_prev) / (eta + nu_t),
+    the entropy of p being counted once with the weight of both KL terms. nu = 0 gives
+    back c/eta - log p_prev.
+    """
     kl = neg_log_prev(prev)
-    return QuadraticCost(
-        C=cost.C / eta + kl.C, c=cost.c / eta + kl.c, const=cost.const / eta + kl.const
-    )
+    if nu is None:
+        return QuadraticCost(
+            C=cost.C / eta + kl.C, c=cost.c / eta + kl.c, const=cost.const / eta + kl.const
+        )
+    scale = 1.0 / (eta + jnp.asarray(nu, cost.C.dtype))  # (T,)
+    return QuadraticCost(C=(cost.C + eta * kl.C) * scale[:, None, None],
+                         c=(cost.c + eta * kl.c) * scale[:, None],
+                         const=(cost.const + eta * kl.const) * scale)
 
 
 @pytree_dataclass
@@ -180,8 +192,10 @@ def backward(
     dynamics: LinearDynamics,
     prev: LinearGaussianController,
     eta: jax.Array | float,
+    nu: jax.Array | None = None,
 ) -> DualBackwardResult:
-    """Backward pass on c/eta - log p_prev, raising eta until Quu is PD at every step.
+    """Backward pass on c/eta - log p_prev, raising eta until Quu is PD at every step
+    (with `nu`, on the cost of guided policy search: see `augmented_cost`).
 
     cost: `QuadraticCost` (C (T, n, n), c (T, n), const (T,)); dynamics F (T, dX, n), f (T, dX);
     prev: the previous controller (K (T, dU, dX), k (T, dU), inv_cov (T, dU, dU)); eta: ().
@@ -199,10 +213,11 @@ def backward(
 
     def body(state):
         eta_next, delta, _, _ = state
-        res = lqr_backward(augmented_cost(cost, prev, eta_next), dynamics)
+        res = lqr_backward(augmented_cost(cost, prev, eta_next, nu), dynamics)
         return eta0 + delta, 2.0 * delta, eta_next, res
 
-    shapes = jax.eval_shape(lambda: lqr_backward(augmented_cost(cost, prev, eta0), dynamics))
+    shapes = jax.eval_shape(lambda: lqr_backward(augmented_cost(cost, prev, eta0, nu),
+                                                 dynamics))
     blank = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
     init = (eta0, jnp.asarray(PD_DELTA0, eta0.dtype), eta0, blank)
     _, _, eta_used, res = lax.while_loop(cond, body, init)
