@@ -58,6 +58,23 @@ class InitialControllerConfig:
 
 
 @dataclass(frozen=True)
+class GPSConfig:
+    #: "none": controllers only; "badmm": guided policy search with BADMM duals.
+    method: str = "none"
+    #: The network: hidden layer sizes and their activation (relu, softplus, tanh).
+    hidden: list[int] = field(default_factory=lambda: [40, 40])
+    activation: str = "relu"
+    #: The policy step (the authors' defaults).
+    train_steps: int = 3000
+    batch_size: int = 25
+    learning_rate: float = 1e-3
+    weight_decay: float = 0.005
+    #: Dual step size and the initial weight of the KL to the policy.
+    alpha: float = 0.1
+    nu_initial: float = 0.01
+
+
+@dataclass(frozen=True)
 class SamplingConfig:
     #: Ray actors running rollouts (one simulator each); 0 samples in this process.
     #: Samples are the same either way (visuomotor.parallel).
@@ -78,6 +95,7 @@ class ExperimentConfig:
     dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
     initial_controller: InitialControllerConfig = field(default_factory=InitialControllerConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
+    gps: GPSConfig = field(default_factory=GPSConfig)
 
     def replace(self, **changes: Any) -> ExperimentConfig:
         return dataclasses.replace(self, **changes)

@@ -9,7 +9,7 @@ import numpy as np
 from tqdm import tqdm
 
 from visuomotor import envs, viz
-from visuomotor.algorithms import TrajectoryOptimization
+from visuomotor.algorithms import make_algorithm
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import rollout
 from visuomotor.runs import Run
@@ -20,7 +20,7 @@ def train(config: ExperimentConfig, runs_dir: str | os.PathLike[str] = "runs", *
           resume: bool = False, progress: bool = True, video: bool = True) -> Run:
     """Run `config` to its last iteration in `runs_dir/<name>/`, resuming if asked."""
     task = envs.make(config.task, **config.task_options)
-    algorithm = TrajectoryOptimization(config, task)
+    algorithm = make_algorithm(config, task)
     run = Run.create(runs_dir, config, resume=resume)
     state = run.load_checkpoint() if resume else None
     if state is None:
