@@ -21,12 +21,14 @@ def test_badmm_gps_trains_and_evaluates_the_network(tmp_path):
     assert len(metrics) == 2
     for m in metrics:
         assert len(m["policy_distance"]) == len(m["distance"]) == 4
-        assert all(np.isfinite(m["policy_distance"]))
+        assert len(m["policy_test_distance"]) == 9  # peg2d's held-out holes
+        assert all(np.isfinite(m["policy_distance"] + m["policy_test_distance"]))
         before, after = m["policy_loss"]  # on all pairs, before and after the step
         assert after < before or (m["iteration"] == 0 and np.isnan(before))
         assert m["seconds"]["policy"] > 0 and m["seconds"]["evaluation"] > 0
     # The duals moved: nu follows each step's KL, so its mean leaves the initial 0.01.
     assert any(abs(nu - 0.01) > 1e-9 for nu in metrics[-1]["nu_mean"])
+    assert (run.path / "learning_curve.png").stat().st_size > 0  # with the network's curves
 
 
 def test_badmm_gps_resumes(tmp_path):

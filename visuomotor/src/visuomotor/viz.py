@@ -28,6 +28,13 @@ def learning_curve(metrics: list[dict[str, Any]], path: str | Path, title: str =
     for c in range(distances.shape[1]):
         ax.plot(samples, distances[:, c], alpha=0.5, lw=1, label=f"condition {c}")
     ax.plot(samples, distances.mean(axis=1), color="k", lw=2, label="mean")
+    # Guided policy search also logs the network alone, on training and test conditions.
+    for key, style, label in (("policy_distance", "--", "network alone, training conditions"),
+                              ("policy_test_distance", ":", "network alone, test conditions")):
+        values = [m.get(key) for m in metrics]
+        if all(values):
+            ax.plot(samples, [np.mean(v) for v in values], color="tab:red", ls=style, lw=2,
+                    label=label)
     _decorate(ax, success_threshold, title)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

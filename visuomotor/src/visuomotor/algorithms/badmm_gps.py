@@ -10,7 +10,8 @@ One iteration, on top of the controller-only learner's sampling and fitting:
    of the mean precision;
 4. per condition, the dual step on lambda_t and the nu_t schedule, from the new
    controller's state-action marginals and the re-linearised network;
-5. the network alone (its mean, no controller, no noise) is rolled out on every condition.
+5. the network alone (its mean, no controller, no noise) is rolled out on every training
+   condition and on every held-out (test) condition of the task.
 
 The network sees the full state (observation = x), as in the paper's simulated
 experiments.
@@ -72,6 +73,9 @@ class BADMMGPS(TrajectoryOptimization):
         self.training = TrainingSettings(steps=g.train_steps, batch_size=g.batch_size,
                                          learning_rate=g.learning_rate,
                                          weight_decay=g.weight_decay, seed=config.seed)
+        # The held-out conditions, on which only the network is ever run.
+        self.test_task = task.test_split() if task.test_conditions else None
+        self.test_agent = self.test_task.make_agent() if self.test_task else None
 
     def initial_state(self) -> GPSState:
         base = super().initial_state()
@@ -137,8 +141,11 @@ class BADMMGPS(TrajectoryOptimization):
         timings["policy"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        policy_distance = [self._policy_distance(state.policy, c)
+        policy_distance = [self._policy_distance(state.policy, self.agent, self.task, c)
                            for c in range(self.task.num_conditions)]
+        policy_test_distance = [] if self.test_task is None else [
+            self._policy_distance(state.policy, self.test_agent, self.test_task, c)
+            for c in range(self.test_task.num_conditions)]
         timings["evaluation"] = time.perf_counter() - t
 
         state.samples_per_condition += cfg.samples_per_condition
@@ -147,6 +154,7 @@ class BADMMGPS(TrajectoryOptimization):
         metrics = {"iteration": state.iteration,
                    "samples_per_condition": state.samples_per_condition, **record,
                    "policy_distance": policy_distance,
+                   "policy_test_distance": policy_test_distance,
                    "policy_loss": list(losses),
                    "nu_mean": [float(jnp.mean(nu)) for _, nu in state.duals],
                    "seconds": timings | {"total": elapsed}, "wall_time": state.wall_time}
@@ -196,12 +204,14 @@ class BADMMGPS(TrajectoryOptimization):
         policy.cov.set_value(covariance_from_precisions(pairs[2]))
         return before, float(weighted_loss(policy, *pairs))
 
-    def _policy_distance(self, policy: GaussianPolicy, condition: int) -> float:
-        """Final distance to the target of the network's mean action, without noise."""
+    @staticmethod
+    def _policy_distance(policy: GaussianPolicy, agent, task: Task, condition: int) -> float:
+        """Final distance to the target of the network's mean action, without noise (no
+        controller involved), on `task`'s condition."""
         graphdef, params = nnx.split(policy)
         mean = _compiled_mean(graphdef)
-        out = rollout(self.agent, lambda t, obs: np.asarray(mean(params, obs.x), np.float64),
+        out = rollout(agent, lambda t, obs: np.asarray(mean(params, obs.x), np.float64),
                       condition)
         last = Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
                            condition=condition)
-        return float(self.task.distance(last))
+        return float(task.distance(last))
