@@ -35,3 +35,36 @@ def test_badmm_gps_resumes(tmp_path):
     train(_config(iterations=1), tmp_path, progress=False, video=False)
     run = train(_config(iterations=2), tmp_path, resume=True, progress=False, video=False)
     assert [m["iteration"] for m in run.metrics()] == [0, 1]
+
+
+def test_mirror_descent_gps_runs_without_duals(tmp_path):
+    """MDGPS on the same pieces: no duals (nu stays at its initial value); after the
+    first iteration the trajectory step's KL is to the linearised network; the policy
+    step trains the network; selectable in the config."""
+    import jax
+    import jax.numpy as jnp
+    import pytest
+
+    from visuomotor import envs, trajopt
+    from visuomotor.algorithms import MDGPS
+
+    config = from_dict({"name": "md", "task": "peg2d", "task_options": {"short": 30},
+                        "algorithm": {"iterations": 2, "samples_per_condition": 4},
+                        "gps": {"method": "mdgps", "train_steps": 300}})
+    algorithm = MDGPS(config, envs.make("peg2d", short=30))
+    state = algorithm.initial_state()
+    first = algorithm.iterate(state)
+    assert first["nu_mean"] == pytest.approx([0.01] * 4, abs=1e-15)
+    cs = state.conditions[0]
+    expansion, dynamics, initial, _ = cs.last
+    x = jnp.asarray(algorithm.sampler.sample(0, cs.controller, 4, jax.random.PRNGKey(5)).x)
+    result = algorithm._trajectory_step(state, 0, expansion, dynamics, initial, x)
+    anchor = algorithm._linearize(state.policy, x)
+    to_network = trajopt.trajectory_kl(result.controller, anchor, result.mu, result.sigma)
+    assert float(to_network) == pytest.approx(float(result.kl), rel=1e-9)
+    second = algorithm.iterate(state)
+    assert all(np.isfinite(second["kl"])) and all(k >= 0 for k in second["kl"])
+    assert second["policy_loss"][1] < second["policy_loss"][0]
+    algorithm.close()
+    run = train(config, tmp_path, progress=False, video=False)  # selectable by the config
+    assert len(run.metrics()) == 2

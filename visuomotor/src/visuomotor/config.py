@@ -59,7 +59,8 @@ class InitialControllerConfig:
 
 @dataclass(frozen=True)
 class GPSConfig:
-    #: "none": controllers only; "badmm": guided policy search with BADMM duals.
+    #: "none": controllers only; "badmm": guided policy search with BADMM duals;
+    #: "mdgps": mirror-descent guided policy search (KL bound to the linearised network).
     method: str = "none"
     #: The network: hidden layer sizes and their activation (relu, softplus, tanh).
     hidden: list[int] = field(default_factory=lambda: [40, 40])

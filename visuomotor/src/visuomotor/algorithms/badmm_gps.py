@@ -89,7 +89,7 @@ class BADMMGPS(TrajectoryOptimization):
                         policy=policy, duals=duals)
 
     def iterate(self, state: GPSState) -> dict[str, Any]:
-        cfg, g = self.config.algorithm, self.config.gps
+        cfg = self.config.algorithm
         start = time.perf_counter()
         timings = dict.fromkeys(self.STAGES, 0.0)
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
@@ -110,12 +110,8 @@ class BADMMGPS(TrajectoryOptimization):
             if cs.prior is not None:
                 timed("gmm", cs.prior.update, x, u)
             dynamics, initial = timed("dynamics", self._fit_dynamics, cs, x, u)
-            lam, nu = state.duals[c]
-            linear_policy = self._linearize(state.policy, x)
-            cost = gps.trajectory_cost(trajopt.quadratic_cost(expansion), lam, nu,
-                                       linear_policy)
-            result = timed("trajopt", self._gps_step, cs, expansion, cost, dynamics,
-                           initial, nu)
+            result = timed("trajopt", self._trajectory_step, state, c, expansion,
+                           dynamics, initial, x)
             cs.last = (expansion, dynamics, initial, cs.controller)
             cs.controller, cs.eta = result.controller, float(result.eta)
             samples.append(batch)
@@ -126,18 +122,8 @@ class BADMMGPS(TrajectoryOptimization):
 
         t = time.perf_counter()
         losses = self._policy_step(state.policy, state.conditions, samples)
-        for c, (cs, batch, result) in enumerate(zip(state.conditions, samples, results,
-                                                    strict=True)):
-            lam, nu = state.duals[c]
-            linear_policy = self._linearize(state.policy, jnp.asarray(batch.x))
-            d_x = self.task.dX
-            controller_mean = result.mu[:, d_x:]
-            policy_mean = (jnp.einsum("tux,tx->tu", linear_policy.K, result.mu[:, :d_x])
-                           + linear_policy.k)
-            kl = trajopt.controller_kl_per_step(cs.controller, linear_policy, result.mu,
-                                                result.sigma)
-            state.duals[c] = (gps.dual_step(lam, nu, controller_mean, policy_mean, g.alpha),
-                              gps.update_nu(nu, kl))
+        for c, (batch, result) in enumerate(zip(samples, results, strict=True)):
+            self._update_duals(state, c, jnp.asarray(batch.x), result)
         timings["policy"] = time.perf_counter() - t
 
         t = time.perf_counter()
@@ -156,14 +142,37 @@ class BADMMGPS(TrajectoryOptimization):
                    "policy_distance": policy_distance,
                    "policy_test_distance": policy_test_distance,
                    "policy_loss": list(losses),
-                   "nu_mean": [float(jnp.mean(nu)) for _, nu in state.duals],
+                   "nu_mean": [float(jnp.mean(nu)) for _, nu in state.duals or []],
                    "seconds": timings | {"total": elapsed}, "wall_time": state.wall_time}
         state.iteration += 1
         return metrics
 
-    def _gps_step(self, cs: ConditionState, expansion, cost, dynamics, initial, nu):
-        """Adapt the step multiplier (as the controller-only step), then the trajectory
-        step with the policy terms."""
+    def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x):
+        """BADMM's: LQR on c + lambda^T u - nu log pi under KL(p || p_prev) <= epsilon."""
+        cs = state.conditions[c]
+        lam, nu = state.duals[c]
+        cost = gps.trajectory_cost(trajopt.quadratic_cost(expansion), lam, nu,
+                                   self._linearize(state.policy, x))
+        epsilon = self._epsilon(cs, expansion, dynamics, initial)
+        return trajopt.optimize_augmented(cost, dynamics, initial, cs.controller, epsilon,
+                                          cs.eta, nu)
+
+    def _update_duals(self, state: GPSState, c: int, x, result) -> None:
+        """BADMM's dual step and nu schedule, from the new controller's marginals and the
+        network (just trained) linearised around the condition's samples."""
+        cs, (lam, nu) = state.conditions[c], state.duals[c]
+        linear_policy = self._linearize(state.policy, x)
+        d_x = self.task.dX
+        controller_mean = result.mu[:, d_x:]
+        policy_mean = (jnp.einsum("tux,tx->tu", linear_policy.K, result.mu[:, :d_x])
+                       + linear_policy.k)
+        kl = trajopt.controller_kl_per_step(cs.controller, linear_policy, result.mu,
+                                            result.sigma)
+        state.duals[c] = (gps.dual_step(lam, nu, controller_mean, policy_mean,
+                                        self.config.gps.alpha), gps.update_nu(nu, kl))
+
+    def _epsilon(self, cs: ConditionState, expansion, dynamics, initial) -> float:
+        """The KL bound, with the step multiplier adapted as in the controller-only step."""
         cfg = self.config.algorithm
         if cs.last is not None:
             last_cost, last_dynamics, last_initial, last_controller = cs.last
@@ -173,9 +182,7 @@ class BADMMGPS(TrajectoryOptimization):
             cs.step_mult = float(trajopt.new_step_mult(
                 impr.predicted_impr, impr.actual_impr, cs.step_mult,
                 cfg.min_step_mult, cfg.max_step_mult))
-        epsilon = cfg.kl_step * cs.step_mult * self.task.T
-        return trajopt.optimize_augmented(cost, dynamics, initial, cs.controller, epsilon,
-                                          cs.eta, nu)
+        return cfg.kl_step * cs.step_mult * self.task.T
 
     @staticmethod
     def _linearize(policy: GaussianPolicy, x: jax.Array):
@@ -215,3 +222,22 @@ class BADMMGPS(TrajectoryOptimization):
         last = Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
                            condition=condition)
         return float(task.distance(last))
+
+
+class MDGPS(BADMMGPS):
+    """Mirror-descent guided policy search (Montgomery & Levine 2016, the variant the
+    same group and most users prefer): no duals; the trajectory step bounds the KL to
+    the network linearised around the condition's samples instead of to the previous
+    controller, min E_p[c] s.t. KL(p || pi) <= epsilon, and the policy step is the same.
+    The first iteration, before the network has been trained, bounds the KL to the
+    previous controller."""
+
+    def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x):
+        cs = state.conditions[c]
+        epsilon = self._epsilon(cs, expansion, dynamics, initial)
+        anchor = (cs.controller if state.iteration == 0
+                  else self._linearize(state.policy, x))
+        return trajopt.optimize(expansion, dynamics, initial, anchor, epsilon, cs.eta)
+
+    def _update_duals(self, state: GPSState, c: int, x, result) -> None:
+        pass  # mirror descent has no duals
