@@ -34,7 +34,7 @@ from visuomotor.algorithms.trajectory_only import (
     ConditionState,
     TrainingState,
     TrajectoryOptimization,
-    _mean_expansion,
+    stage_timer,
 )
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import Observation, Task, rollout
@@ -93,25 +93,12 @@ class BADMMGPS(TrajectoryOptimization):
         start = time.perf_counter()
         timings = dict.fromkeys(self.STAGES, 0.0)
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
-
-        def timed(stage, fn, *args):
-            t = time.perf_counter()
-            out = jax.block_until_ready(fn(*args))
-            timings[stage] += time.perf_counter() - t
-            return out
-
+        timed = stage_timer(timings)
         samples, results, record = [], [], {k: [] for k in ("distance", "kl", "eta")}
         for c, cs in enumerate(state.conditions):
-            batch = timed("sampling", self.sampler.sample, c, cs.controller,
-                          cfg.samples_per_condition, keys[c], cfg.noise_sigma)
-            x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
-            expansion = timed("cost", _mean_expansion, self.costs[c], x, u,
-                              jnp.asarray(batch.ee), jnp.asarray(batch.ee_jac))
-            if cs.prior is not None:
-                timed("gmm", cs.prior.update, x, u)
-            dynamics, initial = timed("dynamics", self._fit_dynamics, cs, x, u)
+            batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
             result = timed("trajopt", self._trajectory_step, state, c, expansion,
-                           dynamics, initial, x)
+                           dynamics, initial, jnp.asarray(batch.x))
             cs.last = (expansion, dynamics, initial, cs.controller)
             cs.controller, cs.eta = result.controller, float(result.eta)
             samples.append(batch)
@@ -170,19 +157,6 @@ class BADMMGPS(TrajectoryOptimization):
                                             result.sigma)
         state.duals[c] = (gps.dual_step(lam, nu, controller_mean, policy_mean,
                                         self.config.gps.alpha), gps.update_nu(nu, kl))
-
-    def _epsilon(self, cs: ConditionState, expansion, dynamics, initial) -> float:
-        """The KL bound, with the step multiplier adapted as in the controller-only step."""
-        cfg = self.config.algorithm
-        if cs.last is not None:
-            last_cost, last_dynamics, last_initial, last_controller = cs.last
-            impr = trajopt.improvement(last_controller, cs.controller, last_cost,
-                                       last_dynamics, last_initial, expansion, dynamics,
-                                       initial)
-            cs.step_mult = float(trajopt.new_step_mult(
-                impr.predicted_impr, impr.actual_impr, cs.step_mult,
-                cfg.min_step_mult, cfg.max_step_mult))
-        return cfg.kl_step * cs.step_mult * self.task.T
 
     @staticmethod
     def _linearize(policy: GaussianPolicy, x: jax.Array):

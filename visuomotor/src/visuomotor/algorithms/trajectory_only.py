@@ -71,6 +71,18 @@ def _mean_over_samples(a: jax.Array) -> jax.Array:
     return (jnp.full((n,), 1.0 / n, a.dtype) @ a.reshape(n, -1)).reshape(a.shape[1:])
 
 
+def stage_timer(timings: dict[str, float]):
+    """`timed(stage, fn, *args)`: fn(*args), its results waited for, its wall time added
+    to timings[stage]."""
+    def timed(stage, fn, *args):
+        t = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        timings[stage] += time.perf_counter() - t
+        return out
+
+    return timed
+
+
 def make_sampler(config: ExperimentConfig, task: Task, agent):
     """Serial sampling on `agent`, or Ray actors when `sampling.workers` > 0."""
     s = config.sampling
@@ -166,22 +178,9 @@ class TrajectoryOptimization:
         record: dict[str, list[float]] = {k: [] for k in
                                           ("distance", "cost", "kl", "eta", "step_mult")}
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
-
-        def timed(stage, fn, *args):
-            t = time.perf_counter()
-            out = jax.block_until_ready(fn(*args))
-            timings[stage] += time.perf_counter() - t
-            return out
-
+        timed = stage_timer(timings)
         for c, cs in enumerate(state.conditions):
-            batch = timed("sampling", self.sampler.sample, c, cs.controller,
-                          cfg.samples_per_condition, keys[c], cfg.noise_sigma)
-            x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
-            expansion = timed("cost", _mean_expansion, self.costs[c], x, u,
-                              jnp.asarray(batch.ee), jnp.asarray(batch.ee_jac))
-            if cs.prior is not None:
-                timed("gmm", cs.prior.update, x, u)
-            dynamics, initial = timed("dynamics", self._fit_dynamics, cs, x, u)
+            batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
             result = timed("trajopt", self._step, cs, expansion, dynamics, initial)
             cs.last = (expansion, dynamics, initial, cs.controller)
             cs.controller, cs.eta = result.controller, float(result.eta)
@@ -208,8 +207,22 @@ class TrajectoryOptimization:
         initial = fit_initial_state(x[:, 0], regularization=reg, diagonal=True)
         return dynamics, initial
 
-    def _step(self, cs: ConditionState, expansion, dynamics, initial) -> trajopt.TrajOptResult:
-        """Adapt the step multiplier, then solve LQR under the KL bound."""
+    def _sample_and_fit(self, c: int, cs: ConditionState, key: jax.Array, timed):
+        """Sample condition c's controller, expand the cost around the samples, update the
+        prior and fit the dynamics: (batch, expansion, dynamics, initial state)."""
+        cfg = self.config.algorithm
+        batch = timed("sampling", self.sampler.sample, c, cs.controller,
+                      cfg.samples_per_condition, key, cfg.noise_sigma)
+        x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
+        expansion = timed("cost", _mean_expansion, self.costs[c], x, u,
+                          jnp.asarray(batch.ee), jnp.asarray(batch.ee_jac))
+        if cs.prior is not None:
+            timed("gmm", cs.prior.update, x, u)
+        dynamics, initial = timed("dynamics", self._fit_dynamics, cs, x, u)
+        return batch, expansion, dynamics, initial
+
+    def _epsilon(self, cs: ConditionState, expansion, dynamics, initial) -> float:
+        """The KL bound kl_step * step_mult * T, after adapting the step multiplier."""
         cfg = self.config.algorithm
         if cs.last is not None:
             # Did the last step improve as much as its model predicted?
@@ -220,7 +233,11 @@ class TrajectoryOptimization:
             cs.step_mult = float(trajopt.new_step_mult(
                 impr.predicted_impr, impr.actual_impr, cs.step_mult,
                 cfg.min_step_mult, cfg.max_step_mult))
-        epsilon = cfg.kl_step * cs.step_mult * self.task.T
+        return cfg.kl_step * cs.step_mult * self.task.T
+
+    def _step(self, cs: ConditionState, expansion, dynamics, initial) -> trajopt.TrajOptResult:
+        """Adapt the step multiplier, then solve LQR under the KL bound."""
+        epsilon = self._epsilon(cs, expansion, dynamics, initial)
         return trajopt.optimize(expansion, dynamics, initial, cs.controller, epsilon, cs.eta)
 
     def _final_distance(self, c: int, batch: SampleBatch) -> float:
