@@ -37,11 +37,12 @@ capeval-demo: sync  ## score the official fakecap sample (1,000 val2014 images)
 visuomotor-demo: sync  ## learn 2D peg insertion controllers; writes runs/peg2d/
 	MUJOCO_GL=egl $(UV) run --no-sync visuomotor train visuomotor/experiments/peg2d.toml
 
-bench: sync  ## capeval vs pycocoevalcap side by side (METEOR too); visuomotor iteration, Ray sampling
+bench: sync  ## capeval vs pycocoevalcap side by side (METEOR too); visuomotor iterations, Ray sampling
 	$(UV) run --no-sync python capeval/benches/bench_evaluate.py
 	$(UV) run --no-sync python capeval/benches/bench_meteor.py
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_iteration.py
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_sampling.py
+	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_gps_iteration.py
 
 clean:  ## remove build outputs and the virtual environment
 	rm -rf .venv capeval/target

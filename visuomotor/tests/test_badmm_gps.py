@@ -21,7 +21,7 @@ def test_badmm_gps_trains_and_evaluates_the_network(tmp_path):
     assert len(metrics) == 2
     for m in metrics:
         assert len(m["policy_distance"]) == len(m["distance"]) == 4
-        assert len(m["policy_test_distance"]) == 9  # peg2d's held-out holes
+        assert len(m["policy_test_distance"]) == 4  # peg2d's unseen holes
         assert all(np.isfinite(m["policy_distance"] + m["policy_test_distance"]))
         before, after = m["policy_loss"]  # on all pairs, before and after the step
         assert after < before or (m["iteration"] == 0 and np.isnan(before))
@@ -58,8 +58,9 @@ def test_mirror_descent_gps_runs_without_duals(tmp_path):
     cs = state.conditions[0]
     expansion, dynamics, initial, _ = cs.last
     x = jnp.asarray(algorithm.sampler.sample(0, cs.controller, 4, jax.random.PRNGKey(5)).x)
-    result = algorithm._trajectory_step(state, 0, expansion, dynamics, initial, x)
-    anchor = algorithm._linearize(state.policy, x)
+    result = algorithm._trajectory_step(state, 0, expansion, dynamics, initial, x,
+                                        cs.controller, 30.0)
+    anchor = algorithm._linearize(state, 0, x)
     to_network = trajopt.trajectory_kl(result.controller, anchor, result.mu, result.sigma)
     assert float(to_network) == pytest.approx(float(result.kl), rel=1e-9)
     second = algorithm.iterate(state)

@@ -31,7 +31,7 @@ def agent(name):
 
 
 def test_registry_lists_the_paper_tasks_with_their_sizes():
-    assert set(envs.names()) == set(EXPECTED)
+    assert set(envs.names()) == set(EXPECTED) | {"swimmer"}  # (tests/test_swimmer.py)
     for name, (dX, dU, dE, T, dt) in EXPECTED.items():
         task = envs.make(name)
         assert (task.dX, task.dU, task.dE, task.T, task.dt) == (dX, dU, dE, T, dt)
@@ -56,6 +56,20 @@ def test_hole_region_matches_the_paper():
         assert min(np.linalg.norm(a - b) for i, a in enumerate(holes) for b in holes[i + 1 :]) > 0.1
         tests = np.array([c.hole_pos for c in task.test_conditions])
         assert np.all(np.linalg.norm(tests - np.array(center), axis=1) <= radius + 1e-12)
+
+
+def test_the_policy_cannot_see_the_hole():
+    """The peg tasks' state is the arm's joints alone: every condition, training or
+    held-out, starts from the same x, so a network on x must find the hole by feel."""
+    for name in ("peg2d", "peg3d"):
+        task = envs.make(name, short=True)
+        starts = []
+        for split in (task, task.test_split()):
+            agent = split.make_agent()
+            starts += [agent.reset(c).x for c in range(split.num_conditions)]
+        assert len(starts) == 8  # train on 4 holes, test on 4 new ones
+        for x in starts[1:]:
+            np.testing.assert_array_equal(x, starts[0])
 
 
 def test_reset_and_step_every_condition(name, agent):

@@ -73,6 +73,13 @@ class GPSConfig:
     #: Dual step size and the initial weight of the KL to the policy.
     alpha: float = 0.1
     nu_initial: float = 0.01
+    #: BADMM's trajectory, policy and dual steps repeated on each iteration's samples
+    #: (the authors' code: 4 for BADMM; mirror descent takes 1).
+    inner_iterations: int = 1
+    #: The network's linearisation around the samples: "gmm" pulls each step's fit
+    #: toward a mixture over the recent samples' [x; mu_pi(x)] (settings of [dynamics]);
+    #: "none" fits each step from its own samples alone.
+    policy_prior: str = "gmm"
 
 
 @dataclass(frozen=True)

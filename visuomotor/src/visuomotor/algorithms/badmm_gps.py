@@ -20,6 +20,7 @@ experiments.
 from __future__ import annotations
 
 import functools
+import logging
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -31,7 +32,6 @@ from flax import nnx
 
 from visuomotor import gps, trajopt
 from visuomotor.algorithms.trajectory_only import (
-    ConditionState,
     TrainingState,
     TrajectoryOptimization,
     stage_timer,
@@ -46,6 +46,8 @@ from visuomotor.policy import (
     weighted_loss,
 )
 
+log = logging.getLogger(__name__)
+
 
 @functools.cache
 def _compiled_mean(graphdef: nnx.GraphDef):
@@ -55,11 +57,17 @@ def _compiled_mean(graphdef: nnx.GraphDef):
 
 @dataclass
 class GPSState(TrainingState):
-    """The controller learner's state, plus the network and each condition's duals."""
+    """The controller learner's state, plus the network, each condition's duals and the
+    priors of the network's linearisation."""
 
     policy: GaussianPolicy | None = None
     #: Per condition: lambda (T, dU) and nu (T,).
     duals: list[tuple[jax.Array, jax.Array]] | None = None
+    #: Per condition: the GMM prior of the linearisation (None: `[gps] policy_prior = "none"`).
+    policy_priors: list[gps.PolicyPrior | None] | None = None
+    #: How many policy steps the network has had (a prior fitted to an older network is
+    #: refitted before use).
+    policy_steps: int = 0
 
 
 class BADMMGPS(TrajectoryOptimization):
@@ -70,6 +78,10 @@ class BADMMGPS(TrajectoryOptimization):
     def __init__(self, config: ExperimentConfig, task: Task) -> None:
         super().__init__(config, task)
         g = config.gps
+        if g.policy_prior not in ("gmm", "none"):
+            raise ValueError(f"gps.policy_prior must be 'gmm' or 'none', not {g.policy_prior!r}")
+        if g.inner_iterations < 1:
+            raise ValueError(f"gps.inner_iterations = {g.inner_iterations}: use 1 or more")
         self.training = TrainingSettings(steps=g.train_steps, batch_size=g.batch_size,
                                          learning_rate=g.learning_rate,
                                          weight_decay=g.weight_decay, seed=config.seed)
@@ -79,14 +91,20 @@ class BADMMGPS(TrajectoryOptimization):
 
     def initial_state(self) -> GPSState:
         base = super().initial_state()
-        g = self.config.gps
+        g, d = self.config.gps, self.config.dynamics
         policy = GaussianPolicy.mlp(self.task.dX, self.task.dU, tuple(g.hidden),
                                     activation=g.activation, seed=self.config.seed)
         T, dU = self.task.T, self.task.dU
         duals = [(jnp.zeros((T, dU)), jnp.full(T, g.nu_initial))
                  for _ in range(self.task.num_conditions)]
+        # The mixture settings are the dynamics prior's ([dynamics]).
+        priors = [None if g.policy_prior == "none" else gps.PolicyPrior(
+            max_samples=d.max_samples, max_clusters=d.max_clusters,
+            min_samples_per_cluster=d.min_samples_per_cluster, iterations=d.em_iterations,
+            warm_iterations=d.warm_em_iterations, regularization=d.regularization,
+            seed=self.config.seed * 1000 + 500 + c) for c in range(self.task.num_conditions)]
         return GPSState(iteration=base.iteration, conditions=base.conditions, key=base.key,
-                        policy=policy, duals=duals)
+                        policy=policy, duals=duals, policy_priors=priors)
 
     def iterate(self, state: GPSState) -> dict[str, Any]:
         cfg = self.config.algorithm
@@ -94,24 +112,44 @@ class BADMMGPS(TrajectoryOptimization):
         timings = dict.fromkeys(self.STAGES, 0.0)
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
         timed = stage_timer(timings)
-        samples, results, record = [], [], {k: [] for k in ("distance", "kl", "eta")}
+        fits, record = [], {k: [] for k in ("distance", "kl", "eta", "trajopt_failed")}
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
-            result = timed("trajopt", self._trajectory_step, state, c, expansion,
-                           dynamics, initial, jnp.asarray(batch.x))
+            if state.policy_priors[c] is not None:
+                state.policy_priors[c].add(batch.x)
+            # The KL bound is to the controller that drew these samples, in every inner
+            # iteration; the step size adapts once per iteration.
+            epsilon = self._epsilon(cs, expansion, dynamics, initial)
             cs.last = (expansion, dynamics, initial, cs.controller)
-            cs.controller, cs.eta = result.controller, float(result.eta)
-            samples.append(batch)
-            results.append(result)
+            fits.append((batch, expansion, dynamics, initial, cs.controller, epsilon))
             record["distance"].append(self._final_distance(c, batch))
-            record["kl"].append(float(result.kl))
-            record["eta"].append(cs.eta)
 
-        t = time.perf_counter()
-        losses = self._policy_step(state.policy, state.conditions, samples)
-        for c, (batch, result) in enumerate(zip(samples, results, strict=True)):
-            self._update_duals(state, c, jnp.asarray(batch.x), result)
-        timings["policy"] = time.perf_counter() - t
+        for _ in range(self.config.gps.inner_iterations):
+            results = []
+            for c, (batch, expansion, dynamics, initial, anchor, epsilon) in enumerate(fits):
+                cs, x = state.conditions[c], jnp.asarray(batch.x)
+                try:
+                    result = timed("trajopt", self._trajectory_step, state, c, expansion,
+                                   dynamics, initial, x, anchor, epsilon)
+                except trajopt.TrajOptError as error:
+                    # Keep the condition's controller for this step instead of losing
+                    # the run; the failure is counted in the metrics.
+                    log.warning("iteration %d, condition %d: %s; the controller is kept",
+                                state.iteration, c, error)
+                    result = None
+                else:
+                    cs.controller, cs.eta = result.controller, float(result.eta)
+                results.append(result)
+
+            t = time.perf_counter()
+            losses = self._policy_step(state, [f[0] for f in fits])
+            for c, (batch, *_), result in zip(range(len(fits)), fits, results, strict=True):
+                if result is not None:
+                    self._update_duals(state, c, jnp.asarray(batch.x), result)
+            timings["policy"] += time.perf_counter() - t
+        record["kl"] = [float("nan") if r is None else float(r.kl) for r in results]
+        record["eta"] = [cs.eta for cs in state.conditions]
+        record["trajopt_failed"] = [r is None for r in results]
 
         t = time.perf_counter()
         policy_distance = [self._policy_distance(state.policy, self.agent, self.task, c)
@@ -134,21 +172,22 @@ class BADMMGPS(TrajectoryOptimization):
         state.iteration += 1
         return metrics
 
-    def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x):
-        """BADMM's: LQR on c + lambda^T u - nu log pi under KL(p || p_prev) <= epsilon."""
+    def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x,
+                         anchor, epsilon: float):
+        """BADMM's: LQR on c + lambda^T u - nu log pi under KL(p || anchor) <= epsilon,
+        anchor the controller that drew this iteration's samples."""
         cs = state.conditions[c]
         lam, nu = state.duals[c]
         cost = gps.trajectory_cost(trajopt.quadratic_cost(expansion), lam, nu,
-                                   self._linearize(state.policy, x))
-        epsilon = self._epsilon(cs, expansion, dynamics, initial)
-        return trajopt.optimize_augmented(cost, dynamics, initial, cs.controller, epsilon,
+                                   self._linearize(state, c, x))
+        return trajopt.optimize_augmented(cost, dynamics, initial, anchor, epsilon,
                                           cs.eta, nu)
 
     def _update_duals(self, state: GPSState, c: int, x, result) -> None:
         """BADMM's dual step and nu schedule, from the new controller's marginals and the
         network (just trained) linearised around the condition's samples."""
         cs, (lam, nu) = state.conditions[c], state.duals[c]
-        linear_policy = self._linearize(state.policy, x)
+        linear_policy = self._linearize(state, c, x)
         d_x = self.task.dX
         controller_mean = result.mu[:, d_x:]
         policy_mean = (jnp.einsum("tux,tx->tu", linear_policy.K, result.mu[:, :d_x])
@@ -158,18 +197,27 @@ class BADMMGPS(TrajectoryOptimization):
         state.duals[c] = (gps.dual_step(lam, nu, controller_mean, policy_mean,
                                         self.config.gps.alpha), gps.update_nu(nu, kl))
 
-    @staticmethod
-    def _linearize(policy: GaussianPolicy, x: jax.Array):
+    def _linearize(self, state: GPSState, c: int, x: jax.Array):
+        """The network as a linear-Gaussian controller around condition c's samples x,
+        each step's fit pulled toward the condition's GMM prior (refitted first if the
+        network changed since)."""
+        policy, prior = state.policy, state.policy_priors[c]
         mean = policy.mean(x).astype(jnp.float64)
-        return gps.linearize_policy(x, mean, policy.cov.get_value())
+        niw = None
+        if prior is not None:
+            if prior.fitted_to != state.policy_steps:
+                prior.fit(lambda states: policy.mean(states).astype(jnp.float64),
+                          tag=state.policy_steps)
+            niw = prior.step_priors(x, mean)
+        return gps.linearize_policy(x, mean, policy.cov.get_value(), prior=niw)
 
-    def _policy_step(self, policy: GaussianPolicy, conditions: list[ConditionState],
-                     samples) -> tuple[float, float]:
+    def _policy_step(self, state: GPSState, samples) -> tuple[float, float]:
         """Fit the network to every controller's mean at its samples' states, weighted
         by the controller's precision; set its covariance in closed form. Returns the
         weighted loss on all pairs before and after."""
+        policy = state.policy
         obs, targets, precisions = [], [], []
-        for cs, batch in zip(conditions, samples, strict=True):
+        for cs, batch in zip(state.conditions, samples, strict=True):
             K, k = np.asarray(cs.controller.K), np.asarray(cs.controller.k)
             x = batch.x  # (N, T, dX)
             obs.append(x.reshape(-1, x.shape[-1]))
@@ -183,6 +231,7 @@ class BADMMGPS(TrajectoryOptimization):
             else float("nan")  # (a first fit sets the normalisation: no "before" yet)
         fit(policy, *pairs, self.training)
         policy.cov.set_value(covariance_from_precisions(pairs[2]))
+        state.policy_steps += 1
         return before, float(weighted_loss(policy, *pairs))
 
     @staticmethod
@@ -206,11 +255,11 @@ class MDGPS(BADMMGPS):
     The first iteration, before the network has been trained, bounds the KL to the
     previous controller."""
 
-    def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x):
+    def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x,
+                         anchor, epsilon: float):
         cs = state.conditions[c]
-        epsilon = self._epsilon(cs, expansion, dynamics, initial)
-        anchor = (cs.controller if state.iteration == 0
-                  else self._linearize(state.policy, x))
+        if state.policy_steps > 0:  # else: the sampling controller
+            anchor = self._linearize(state, c, x)
         return trajopt.optimize(expansion, dynamics, initial, anchor, epsilon, cs.eta)
 
     def _update_duals(self, state: GPSState, c: int, x, result) -> None:

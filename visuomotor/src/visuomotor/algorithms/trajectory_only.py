@@ -26,7 +26,14 @@ from visuomotor.controllers import (
     LinearGaussianController,
     initial_controller,
 )
-from visuomotor.costs import ActionCost, CostExpansion, CostInputs, EndEffectorCost, SumCost
+from visuomotor.costs import (
+    ActionCost,
+    CostExpansion,
+    CostInputs,
+    EndEffectorCost,
+    StateCost,
+    SumCost,
+)
 from visuomotor.dynamics import (
     GMMPrior,
     InitialState,
@@ -39,14 +46,19 @@ from visuomotor.sampling import SampleBatch, SerialSampler
 
 
 def task_cost(task: Task, condition: int) -> SumCost:
-    """The task's cost for one condition: 1/2 wu |u|^2 + wp * penalty(ee - target)."""
+    """The task's cost for one condition: 1/2 wu |u|^2 + wp * penalty(ee - target)
+    (if wp > 0) + 1/2 sum_i w_i (x_i - target_i)^2 (if the task has state weights)."""
     c = task.cost
-    return SumCost([
-        ActionCost(weights=c.wu),
-        EndEffectorCost(target=jnp.asarray(task.target(condition)),
-                        weights=jnp.asarray(task.ee_weights()), penalty=c.penalty,
-                        alpha=c.alpha, l2_weight=c.wp * c.l2, l1_weight=c.wp * c.l1),
-    ])
+    terms = [ActionCost(weights=c.wu)]
+    if c.wp > 0:
+        terms.append(EndEffectorCost(target=jnp.asarray(task.target(condition)),
+                                     weights=jnp.asarray(task.ee_weights()), penalty=c.penalty,
+                                     alpha=c.alpha, l2_weight=c.wp * c.l2,
+                                     l1_weight=c.wp * c.l1))
+    if c.state_weights:
+        terms.append(StateCost(target=jnp.asarray(c.state_target),
+                               weights=jnp.asarray(c.state_weights), penalty="l2"))
+    return SumCost(terms)
 
 
 @jax.jit

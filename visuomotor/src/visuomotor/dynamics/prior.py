@@ -115,12 +115,16 @@ class GMMPrior:
         else:
             self._x = np.concatenate([self._x, x])[-self.max_samples :]
             self._u = np.concatenate([self._u, u])[-self.max_samples :]
-        # [x_t, u_t, x_{t+1}], step-major, padded to capacity
-        xs, us = self._x, self._u
-        pts = np.asarray(transition_points(xs, us))
-        pts = pts.reshape(-1, pts.shape[-1])
+        # [x_t, u_t, x_{t+1}], step-major
+        pts = np.asarray(transition_points(self._x, self._u))
+        return self.fit_points(pts.reshape(-1, pts.shape[-1]),
+                               capacity=self.max_samples * (self._x.shape[1] - 1))
+
+    def fit_points(self, pts: np.ndarray, capacity: int) -> GMMFit:
+        """Refit the mixture to points (M, D), padded to `capacity` rows (a fixed shape, so
+        EM compiles once while the buffer fills); warm-started when K is unchanged."""
         num = pts.shape[0]
-        capacity = max(num, self.max_samples * (xs.shape[1] - 1))
+        capacity = max(num, capacity)
         points = np.zeros((capacity, pts.shape[1]))
         points[:num] = pts
         weights = np.zeros(capacity)

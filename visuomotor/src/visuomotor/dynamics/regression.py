@@ -122,7 +122,7 @@ def transition_points(x: jax.Array, u: jax.Array) -> jax.Array:
     return jnp.swapaxes(pts, 0, 1)
 
 
-def _broadcast_prior(prior: NIWPrior, steps: int, dim: int) -> NIWPrior:
+def broadcast_prior(prior: NIWPrior, steps: int, dim: int) -> NIWPrior:
     def expand(a: jax.Array, event_ndim: int) -> jax.Array:
         a = jnp.asarray(a, dtype=jnp.float64)
         return jnp.broadcast_to(a, (steps, *a.shape[a.ndim - event_ndim :]))
@@ -142,12 +142,12 @@ def step_priors(prior: DynamicsPrior | NIWPrior, points: jax.Array) -> NIWPrior:
     """Evaluate a prior for every step: points (S, N, D) -> NIWPrior batched over S."""
     steps, _, dim = points.shape
     if isinstance(prior, NIWPrior):
-        return _broadcast_prior(prior, steps, dim)
+        return broadcast_prior(prior, steps, dim)
     batched = getattr(prior, "step_priors", None)
     if batched is not None:
-        return _broadcast_prior(batched(points), steps, dim)
+        return broadcast_prior(batched(points), steps, dim)
     per_step = [prior.step_prior(points[t]) for t in range(steps)]
-    return _broadcast_prior(jax.tree_util.tree_map(lambda *a: jnp.stack(a), *per_step), steps, dim)
+    return broadcast_prior(jax.tree_util.tree_map(lambda *a: jnp.stack(a), *per_step), steps, dim)
 
 
 def _given_prior(points: jax.Array, prior: NIWPrior) -> NIWPrior:
@@ -163,7 +163,7 @@ def _fit_all(
     dx = x.shape[2]
     points = transition_points(x, u)
     steps, _, dim = points.shape
-    niw = _broadcast_prior(prior_fn(points, *prior_args), steps, dim)
+    niw = broadcast_prior(prior_fn(points, *prior_args), steps, dim)
     F, f, cov = _fit_steps(points, niw, dx + u.shape[2], regularization)
     pad = [(0, 1)] + [(0, 0)] * 2
     return LinearDynamics(F=jnp.pad(F, pad), f=jnp.pad(f, pad[:2]), cov=jnp.pad(cov, pad))

@@ -44,11 +44,12 @@ class MujocoAgent:
         self.data = mujoco.MjData(m)
         self._sites = [self._id(mujoco.mjtObj.mjOBJ_SITE, s) for s in task.ee_sites]
         self._site_bodies = [int(m.site_bodyid[s]) for s in self._sites]
-        self._hole_body = self._id(mujoco.mjtObj.mjOBJ_BODY, task.hole_body)
-        self._base_body = self._id(mujoco.mjtObj.mjOBJ_BODY, task.base_body)
+        body = mujoco.mjtObj.mjOBJ_BODY
+        self._hole_body = None if task.hole_body is None else self._id(body, task.hole_body)
+        self._base_body = None if task.base_body is None else self._id(body, task.base_body)
         self._hole_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "hole_bottom")
-        self._nominal_base = m.body_pos[self._base_body].copy()
-        self._nominal_hole = m.body_pos[self._hole_body].copy()
+        if self._base_body is not None:
+            self._nominal_base = m.body_pos[self._base_body].copy()
         limited = m.actuator_ctrllimited.astype(bool)
         self.u_min = np.where(limited, m.actuator_ctrlrange[:, 0], -np.inf)
         self.u_max = np.where(limited, m.actuator_ctrlrange[:, 1], np.inf)
@@ -165,12 +166,16 @@ class MujocoAgent:
         return np.clip(tau, self.u_min, self.u_max)
 
     def hole_bottom(self) -> np.ndarray:
-        """World position of the hole bottom in the current scene."""
+        """World position of the hole bottom in the current scene (zeros: no hole)."""
+        if self._hole_body is None:
+            return np.zeros(3)
         if self._hole_site >= 0:
             return self.data.site_xpos[self._hole_site].copy()
         return self.data.xpos[self._hole_body].copy()
 
     def base_position(self) -> np.ndarray:
+        if self._base_body is None:
+            return np.zeros(3)
         return self.data.xpos[self._base_body].copy()
 
     @property
@@ -209,8 +214,10 @@ class MujocoAgent:
     # -- internals -------------------------------------------------------------------------
     def _apply_condition(self, cond: Condition) -> None:
         m = self.model
-        m.body_pos[self._hole_body] = cond.hole_pos
-        m.body_pos[self._base_body] = self._nominal_base + np.asarray(cond.base_offset)
+        if self._hole_body is not None:
+            m.body_pos[self._hole_body] = cond.hole_pos
+        if self._base_body is not None:
+            m.body_pos[self._base_body] = self._nominal_base + np.asarray(cond.base_offset)
 
     def _observe(self) -> Observation:
         m, d, task = self.model, self.data, self.task

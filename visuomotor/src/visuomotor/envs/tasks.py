@@ -3,6 +3,12 @@
 Units are metres, seconds, newton-metres. A `Task` is a frozen description; `make_agent`
 builds the MuJoCo agent that simulates it. Conditions place the hole (peg tasks) or
 offset the arm base (arm7_peg); each one also fixes the initial joint configuration.
+
+Two kinds of goal: "reach" (the peg tasks: the peg tip to the hole bottom, an
+end-effector cost) and "travel" (the swimmer: cover `goal_distance` metres along +x in
+the episode, a cost on the forward velocity; qpos[0] is then the root's x slide).
+Either way `distance` is what is left to do (metres from the hole, or metres short of
+the goal distance), so learning curves and success thresholds read the same.
 """
 
 from __future__ import annotations
@@ -34,8 +40,8 @@ class Condition:
     init_qpos / init_qvel: initial joint angles / velocities (init_qvel None = zeros).
     """
 
-    hole_pos: tuple[float, float, float]
     init_qpos: tuple[float, ...]
+    hole_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
     base_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     init_qvel: tuple[float, ...] | None = None
 
@@ -53,6 +59,8 @@ class CostParams:
     l12(d) = l2/2 |d|^2 + l1 sqrt(alpha + |d|^2)  (penalty "l12").
 
     ee_weights has one entry per ee dimension: 1 on points, 0 on point velocities.
+    state_weights / state_target (dX entries each, or empty: none) add
+    1/2 sum_i w_i (x_i - target_i)^2, e.g. the swimmer's 1/2 wv (v_x - 2)^2.
     """
 
     wu: float = 1e-6
@@ -62,6 +70,8 @@ class CostParams:
     l2: float = 1.0
     penalty: str = "l12"
     ee_weights: tuple[float, ...] = ()
+    state_weights: tuple[float, ...] = ()
+    state_target: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -80,8 +90,10 @@ class Task:
     ee_in_state: bool = False  # append ee to x
     gravity_compensation: bool = True  # cancel gravity on gravcomp_bodies
     gravcomp_bodies: tuple[str, ...] = ()
-    hole_body: str = "hole"
-    base_body: str = "base"
+    hole_body: str | None = "hole"  # None: no hole (travel tasks)
+    base_body: str | None = "base"
+    goal: str = "reach"  # or "travel" (module docstring)
+    goal_distance: float = 0.0  # travel: metres along +x to cover in the episode
     peg_length: float = 0.5
     hole_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # out of the hole, unit
     success_threshold: float = 0.1  # tip-to-hole-bottom distance for success
@@ -153,21 +165,40 @@ class Task:
             w[3 * self.num_points :] = 0.0
         return w
 
-    def step_cost(self, ee: np.ndarray, u: np.ndarray, condition: int | Condition) -> float:
-        """Reference (numpy) evaluation of the per-step cost c(x_t, u_t)."""
+    def step_cost(self, ee: np.ndarray, u: np.ndarray, condition: int | Condition,
+                  x: np.ndarray | None = None) -> float:
+        """Reference (numpy) evaluation of the per-step cost c(x_t, u_t) (x is needed
+        only by tasks with a state cost)."""
         c = self.cost
         if c.penalty != "l12":
             raise ValueError(f"unknown penalty {c.penalty!r}")
-        d = self.ee_weights() * (np.asarray(ee) - self.target(condition))
-        d2 = float(d @ d)
         u = np.asarray(u, dtype=np.float64)
-        return 0.5 * c.wu * float(u @ u) + c.wp * (0.5 * c.l2 * d2 + c.l1 * np.sqrt(c.alpha + d2))
+        total = 0.5 * c.wu * float(u @ u)
+        if c.wp > 0:
+            d = self.ee_weights() * (np.asarray(ee) - self.target(condition))
+            d2 = float(d @ d)
+            total += c.wp * (0.5 * c.l2 * d2 + c.l1 * np.sqrt(c.alpha + d2))
+        if c.state_weights:
+            if x is None:
+                raise ValueError(f"task {self.name!r} has a state cost: pass x")
+            z = np.asarray(x, dtype=np.float64) - np.asarray(c.state_target)
+            total += 0.5 * float(np.asarray(c.state_weights) @ (z * z))
+        return total
 
     def distance(self, obs: Observation, condition: int | Condition | None = None) -> float:
-        """Distance from the peg tip (first ee point) to the hole bottom of the condition
-        (default: the observation's own condition index)."""
+        """What is left to do at `obs`, in metres: reach tasks, the distance from the peg
+        tip (first ee point) to the hole bottom of the condition (default: the
+        observation's own condition index); travel tasks, how far the root is short of
+        `goal_distance` along +x from where the condition starts (0 once there)."""
         cond = obs.condition if condition is None else condition
+        if self.goal == "travel":
+            return max(0.0, self.goal_distance - self.travelled(obs, cond))
         return float(np.linalg.norm(np.asarray(obs.ee[:3]) - self.hole_bottom(cond)))
+
+    def travelled(self, obs: Observation, condition: int | Condition | None = None) -> float:
+        """Travel tasks: metres the root has moved along +x since the condition's start."""
+        cond = self._condition(obs.condition if condition is None else condition)
+        return float(obs.x[0] - cond.init_qpos[0])
 
     def success(self, obs: Observation, condition: int | Condition | None = None) -> bool:
         return self.distance(obs, condition) < self.success_threshold
@@ -184,6 +215,16 @@ class Task:
         if not self.test_conditions:
             raise ValueError(f"task {self.name!r} has no test conditions")
         return dataclasses.replace(self, conditions=self.test_conditions)
+
+    def __post_init__(self):
+        if self.goal not in ("reach", "travel"):
+            raise ValueError(f"task {self.name!r}: goal must be 'reach' or 'travel', "
+                             f"not {self.goal!r}")
+        for name in ("state_weights", "state_target"):
+            values = getattr(self.cost, name)
+            if values and len(values) != self.dX:
+                raise ValueError(f"task {self.name!r}: cost.{name} has {len(values)} "
+                                 f"entries, want dX = {self.dX}")
 
     def make_agent(self, **kwargs) -> MujocoAgent:
         from visuomotor.envs.mujoco_agent import MujocoAgent
@@ -208,12 +249,11 @@ def _ring(center, radius: float, n: int = 4, plane: str = "xy", phase: float = n
     return out
 
 
-def _disk_grid(center, radius: float, plane: str):
-    """Held-out positions: the centre, 4 points at radius/2 and 4 at radius (axis-aligned)."""
-    pts = [np.asarray(center, dtype=np.float64)]
-    pts += _ring(center, 0.5 * radius, 4, plane, phase=0.0)
-    pts += _ring(center, radius, 4, plane, phase=0.0)
-    return pts
+def _unseen_holes(center, radius: float, plane: str):
+    """The 4 held-out holes (the paper: train on 4, test on 4 new): on the circle of
+    half the region's radius, at the angles halfway between the training holes, so each
+    is new in both distance and direction from the centre."""
+    return _ring(center, 0.5 * radius, 4, plane, phase=0.0)
 
 
 # peg2d: planar; state [shoulder, elbow, wrist (passive), their velocities].
@@ -248,7 +288,7 @@ ARM7_INIT_QPOS = (0.0, -0.5, 0.0, 0.2, 0.0, 1.6, 0.0)  # peg tilted down, tip ~0
 
 def peg2d() -> Task:
     holes = _ring(PEG2D_HOLE_CENTER, PEG2D_REGION_RADIUS, 4, "xz")
-    tests = _disk_grid(PEG2D_HOLE_CENTER, PEG2D_REGION_RADIUS, "xz")
+    tests = _unseen_holes(PEG2D_HOLE_CENTER, PEG2D_REGION_RADIUS, "xz")
     return Task(
         name="peg2d",
         model_file="peg2d.xml",
@@ -270,7 +310,7 @@ def peg2d() -> Task:
 
 def peg3d() -> Task:
     holes = _ring(PEG3D_HOLE_CENTER, PEG3D_REGION_RADIUS, 4, "xy")
-    tests = _disk_grid(PEG3D_HOLE_CENTER, PEG3D_REGION_RADIUS, "xy")
+    tests = _unseen_holes(PEG3D_HOLE_CENTER, PEG3D_REGION_RADIUS, "xy")
     return Task(
         name="peg3d",
         model_file="peg3d.xml",
@@ -314,4 +354,49 @@ def arm7_peg() -> Task:
     )
 
 
-TASKS = {"peg2d": peg2d, "peg3d": peg3d, "arm7_peg": arm7_peg}
+# swimmer: state [x, y, heading, joint1, joint2, their velocities]; cost on v_x.
+SWIMMER_TARGET_SPEED = 2.0
+SWIMMER_GOAL_DISTANCE = 2.0  # the paper's bar: at least 2 m in the 20 s
+# The body starts curled (a straight body needs a first stroke to break the symmetry);
+# the held-out starts are curled differently.
+SWIMMER_INIT_JOINTS = ((0.3, -0.3), (-0.3, 0.3))
+SWIMMER_TEST_INIT_JOINTS = ((0.2, -0.4), (-0.4, 0.1))
+
+
+def swimmer() -> Task:
+    def cond(joints, heading=0.0):
+        return Condition(init_qpos=(0.0, 0.0, heading, *joints))
+
+    speed = [0.0] * 10
+    speed[5] = SWIMMER_TARGET_SPEED  # qvel[0], the head's x velocity
+    v_x_only = [0.0] * 10
+    v_x_only[5] = 1.0  # wv
+    return Task(
+        name="swimmer",
+        model_file="swimmer.xml",
+        horizon=400,
+        dt=0.05,
+        substeps=5,
+        nq=5,
+        nu=2,
+        conditions=tuple(cond(j) for j in SWIMMER_INIT_JOINTS),
+        test_conditions=tuple(cond(j, h) for j, h in zip(SWIMMER_TEST_INIT_JOINTS, (0.2, -0.2),
+                                                         strict=True)),
+        ee_sites=("nose",),
+        gravity_compensation=False,
+        hole_body=None,
+        base_body=None,
+        goal="travel",
+        goal_distance=SWIMMER_GOAL_DISTANCE,
+        success_threshold=1e-9,  # the goal distance reached
+        cost=CostParams(wu=2e-5, wp=0.0, state_weights=tuple(v_x_only),
+                        state_target=tuple(speed)),
+        description=(
+            "Three-link swimmer in a viscous fluid (MuJoCo's ellipsoid fluid model), two"
+            " driven joints. dX 10, dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv"
+            " (v_x - 2)^2, wu 2e-5, wv 1; goal: at least 2 m along +x."
+        ),
+    )
+
+
+TASKS = {"peg2d": peg2d, "peg3d": peg3d, "arm7_peg": arm7_peg, "swimmer": swimmer}

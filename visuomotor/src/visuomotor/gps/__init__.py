@@ -1,9 +1,10 @@
 """Guided policy search: turning linear-Gaussian controllers into one network policy.
 
-So far the pieces of BADMM GPS (Section 4, Appendix A.1 of the paper): the dual step,
-the nu_t schedule, the trajectory step's cost (Lagrangian term and KL to the policy;
-solved by `trajopt.optimize_augmented`), and the policy's linearisation around the
-samples. The policy itself is in `visuomotor.policy`.
+The pieces of BADMM GPS (Section 4, Appendix A.1 of the paper): the dual step, the nu_t
+schedule, the trajectory step's cost (Lagrangian term and KL to the policy; solved by
+`trajopt.optimize_augmented`), and the policy's linearisation around the samples with
+its GMM prior. The policy itself is in `visuomotor.policy`, the loops that use these in
+`visuomotor.algorithms`.
 """
 
 from visuomotor.gps.badmm import (
@@ -15,6 +16,7 @@ from visuomotor.gps.badmm import (
     update_nu,
 )
 from visuomotor.gps.linearize import linearize_policy
+from visuomotor.gps.policy_prior import PolicyPrior
 
-__all__ = ["ALPHA", "NU_INITIAL", "dual_cost", "dual_step", "linearize_policy",
-           "trajectory_cost", "update_nu"]
+__all__ = ["ALPHA", "NU_INITIAL", "PolicyPrior", "dual_cost", "dual_step",
+           "linearize_policy", "trajectory_cost", "update_nu"]

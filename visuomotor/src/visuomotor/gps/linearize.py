@@ -14,7 +14,12 @@ import jax
 import jax.numpy as jnp
 
 from visuomotor.controllers import LinearGaussianController
-from visuomotor.dynamics.regression import NIWPrior, condition_gaussian, fit_gaussian_niw
+from visuomotor.dynamics.regression import (
+    NIWPrior,
+    broadcast_prior,
+    condition_gaussian,
+    fit_gaussian_niw,
+)
 
 
 def linearize_policy(x: jax.Array, policy_mean: jax.Array, policy_cov: jax.Array,
@@ -28,11 +33,12 @@ def linearize_policy(x: jax.Array, policy_mean: jax.Array, policy_cov: jax.Array
     d_x, d_u = x.shape[-1], u.shape[-1]
     points = jnp.swapaxes(jnp.concatenate([x, u], axis=-1), 0, 1)  # (T, N, dX + dU)
     prior = prior if prior is not None else NIWPrior.vague(d_x + d_u)
+    priors = broadcast_prior(prior, points.shape[0], d_x + d_u)
 
-    def one(step_points: jax.Array):
-        mu, sigma = fit_gaussian_niw(step_points, prior)
+    def one(step_points: jax.Array, step_prior: NIWPrior):
+        mu, sigma = fit_gaussian_niw(step_points, step_prior)
         return condition_gaussian(mu, sigma, d_x, regularization)
 
-    K, k, residual = jax.vmap(one)(points)
+    K, k, residual = jax.vmap(one)(points, priors)
     cov = residual + jnp.asarray(policy_cov, jnp.float64)[None]
     return LinearGaussianController.from_covariance(K, k, cov)
