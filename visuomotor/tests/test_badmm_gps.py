@@ -69,3 +69,30 @@ def test_mirror_descent_gps_runs_without_duals(tmp_path):
     algorithm.close()
     run = train(config, tmp_path, progress=False, video=False)  # selectable by the config
     assert len(run.metrics()) == 2
+
+
+def test_a_failed_trajectory_step_keeps_the_controller(monkeypatch):
+    """No eta with a positive-definite Quu for one condition: that condition keeps its
+    controller for the iteration, the failure is in the metrics, the run goes on."""
+    from visuomotor import envs, trajopt
+    from visuomotor.algorithms import BADMMGPS
+
+    config = _config()
+    algorithm = BADMMGPS(config, envs.make("peg2d", short=30))
+    state = algorithm.initial_state()
+    step = BADMMGPS._trajectory_step
+
+    def failing_on_condition_1(self, state, c, *args):
+        if c == 1:
+            raise trajopt.TrajOptError("no eta <= 1e16 gives a positive-definite Quu")
+        return step(self, state, c, *args)
+
+    monkeypatch.setattr(BADMMGPS, "_trajectory_step", failing_on_condition_1)
+    before = [cs.controller for cs in state.conditions]
+    metrics = algorithm.iterate(state)
+    algorithm.close()
+    assert metrics["trajopt_failed"] == [False, True, False, False]
+    assert np.isnan(metrics["kl"][1]) and np.isfinite(metrics["kl"][0])
+    assert state.conditions[1].controller is before[1]
+    assert state.conditions[0].controller is not before[0]
+    assert all(np.isfinite(metrics["policy_distance"]))
