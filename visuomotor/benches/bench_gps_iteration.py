@@ -8,8 +8,8 @@ Runs the training loop itself (`BADMMGPS.iterate` / `MDGPS.iterate`) twice on th
 config and seed: once sampling in this process, once on `--workers` Ray actors (Ray's
 start-up not counted: it happens once per run). Both runs draw the same samples, so
 every stage but sampling does the same work; the script checks that the metrics agree.
-The first two iterations compile (the step-size rule first runs in the second) and are
-left out of the means. Stages: sampling (MuJoCo rollouts), fitting (cost expansion, GMM
+A first, unreported run compiles; the first two iterations of each run are left out of
+the means all the same. Stages: sampling (MuJoCo rollouts), fitting (cost expansion, GMM
 prior, dynamics), trajectory optimisation, policy (the network's supervised step, its
 linearisation with the GMM prior and the dual step), evaluation (the network alone on
 the training and held-out conditions).
@@ -70,6 +70,9 @@ def main() -> None:
     if args.iterations <= COMPILING:
         parser.error(f"--iterations must be more than {COMPILING} (those compile)")
 
+    # A first, unreported run compiles everything, so neither measured run pays for
+    # compilation the other one then reuses.
+    _run(args.task, args.method, args.samples, COMPILING + 1, 0)
     task, serial, _ = _run(args.task, args.method, args.samples, args.iterations, 0)
     _, parallel, startup = _run(args.task, args.method, args.samples, args.iterations,
                                 args.workers)
