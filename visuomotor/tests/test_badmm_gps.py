@@ -66,6 +66,11 @@ def test_mirror_descent_gps_runs_without_duals(tmp_path):
     second = algorithm.iterate(state)
     assert all(np.isfinite(second["kl"])) and all(k >= 0 for k in second["kl"])
     assert second["policy_loss"][1] < second["policy_loss"][0]
+    # From the third iteration the step size follows the network's improvement.
+    assert state.last_anchors is not None and all(a is not None for a in state.last_anchors)
+    third = algorithm.iterate(state)
+    assert all(0.01 <= m <= 10.0 for m in third["step_mult"])
+    assert all(np.isfinite(third["kl"]))
     algorithm.close()
     run = train(config, tmp_path, progress=False, video=False)  # selectable by the config
     assert len(run.metrics()) == 2

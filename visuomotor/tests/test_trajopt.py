@@ -439,6 +439,12 @@ def test_laplace_cost_estimate_by_hand_and_improvements():
     assert float(imp.previous) == pytest.approx(prev_cost)
     assert float(imp.predicted_impr) == pytest.approx(prev_cost - by_hand)
     assert float(imp.actual_impr) == pytest.approx(prev_cost - new_on_cur)
+    # Mirror descent's rule: the actual outcome is another controller's (the network's
+    # new linearisation) under the current fit; previous and predicted are unchanged.
+    mirror = improvement(other, ctrl, cost, dyn, init, cost, dyn, init2, actual_controller=other)
+    other_on_cur = 2 + 0 + 1.5 * 1.0 + 2 * 1.0
+    assert float(mirror.predicted_impr) == pytest.approx(prev_cost - by_hand)
+    assert float(mirror.actual_impr) == pytest.approx(prev_cost - other_on_cur)
 
 
 # ---------------------------------------------------------------------------------------

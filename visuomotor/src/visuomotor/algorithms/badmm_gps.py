@@ -68,6 +68,9 @@ class GPSState(TrainingState):
     #: How many policy steps the network has had (a prior fitted to an older network is
     #: refitted before use).
     policy_steps: int = 0
+    #: Mirror descent, per condition: the linearised network its last trajectory step
+    #: was bounded to (for the step-size rule).
+    last_anchors: list | None = None
 
 
 class BADMMGPS(TrajectoryOptimization):
@@ -117,9 +120,10 @@ class BADMMGPS(TrajectoryOptimization):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
             if state.policy_priors[c] is not None:
                 state.policy_priors[c].add(batch.x)
-            # The KL bound is to the controller that drew these samples, in every inner
-            # iteration; the step size adapts once per iteration.
-            epsilon = self._epsilon(cs, expansion, dynamics, initial)
+            # The step size adapts once per iteration; BADMM's KL bound is to the
+            # controller that drew these samples, in every inner iteration.
+            epsilon = self._step_bound(state, c, expansion, dynamics, initial,
+                                       jnp.asarray(batch.x))
             cs.last = (expansion, dynamics, initial, cs.controller)
             fits.append((batch, expansion, dynamics, initial, cs.controller, epsilon))
             record["distance"].append(self._final_distance(c, batch))
@@ -149,6 +153,7 @@ class BADMMGPS(TrajectoryOptimization):
             timings["policy"] += time.perf_counter() - t
         record["kl"] = [float("nan") if r is None else float(r.kl) for r in results]
         record["eta"] = [cs.eta for cs in state.conditions]
+        record["step_mult"] = [cs.step_mult for cs in state.conditions]
         record["trajopt_failed"] = [r is None for r in results]
 
         t = time.perf_counter()
@@ -171,6 +176,10 @@ class BADMMGPS(TrajectoryOptimization):
                    "seconds": timings | {"total": elapsed}, "wall_time": state.wall_time}
         state.iteration += 1
         return metrics
+
+    def _step_bound(self, state: GPSState, c: int, expansion, dynamics, initial, x) -> float:
+        """The trajectory step's KL bound epsilon (the controllers' step-size rule)."""
+        return self._epsilon(state.conditions[c], expansion, dynamics, initial)
 
     def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x,
                          anchor, epsilon: float):
@@ -253,13 +262,36 @@ class MDGPS(BADMMGPS):
     the network linearised around the condition's samples instead of to the previous
     controller, min E_p[c] s.t. KL(p || pi) <= epsilon, and the policy step is the same.
     The first iteration, before the network has been trained, bounds the KL to the
-    previous controller."""
+    previous controller. The step size follows the network's improvement, not the
+    controller's (`_step_bound`)."""
+
+    def _step_bound(self, state: GPSState, c: int, expansion, dynamics, initial, x) -> float:
+        """Mirror descent's step-size rule (as the authors' code): did the network
+        improve as much as the last trajectory step predicted? previous = the network's
+        last linearisation and predicted = the controller fitted to be near it, both
+        under the last fit; actual = the network's new linearisation under this fit.
+        Until the network has been linearised once, the controllers' rule."""
+        cs, anchors = state.conditions[c], state.last_anchors
+        if cs.last is None or anchors is None or anchors[c] is None:
+            return self._epsilon(cs, expansion, dynamics, initial)
+        cfg = self.config.algorithm
+        last_cost, last_dynamics, last_initial, _ = cs.last
+        impr = trajopt.improvement(anchors[c], cs.controller, last_cost, last_dynamics,
+                                   last_initial, expansion, dynamics, initial,
+                                   actual_controller=self._linearize(state, c, x))
+        cs.step_mult = float(trajopt.new_step_mult(
+            impr.predicted_impr, impr.actual_impr, cs.step_mult, cfg.min_step_mult,
+            cfg.max_step_mult))
+        return cfg.kl_step * cs.step_mult * self.task.T
 
     def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x,
                          anchor, epsilon: float):
         cs = state.conditions[c]
         if state.policy_steps > 0:  # else: the sampling controller
             anchor = self._linearize(state, c, x)
+            if state.last_anchors is None:
+                state.last_anchors = [None] * self.task.num_conditions
+            state.last_anchors[c] = anchor
         return trajopt.optimize(expansion, dynamics, initial, anchor, epsilon, cs.eta)
 
     def _update_duals(self, state: GPSState, c: int, x, result) -> None:

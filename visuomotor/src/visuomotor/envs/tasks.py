@@ -8,7 +8,8 @@ Two kinds of goal: "reach" (the peg tasks: the peg tip to the hole bottom, an
 end-effector cost) and "travel" (the swimmer: cover `goal_distance` metres along +x in
 the episode, a cost on the forward velocity; qpos[0] is then the root's x slide).
 Either way `distance` is what is left to do (metres from the hole, or metres short of
-the goal distance), so learning curves and success thresholds read the same.
+the goal distance; the whole goal distance for a walker that has fallen), so learning
+curves and success thresholds read the same.
 """
 
 from __future__ import annotations
@@ -94,6 +95,7 @@ class Task:
     base_body: str | None = "base"
     goal: str = "reach"  # or "travel" (module docstring)
     goal_distance: float = 0.0  # travel: metres along +x to cover in the episode
+    fall_height: float | None = None  # travel: a root (qpos[1]) below this has fallen
     peg_length: float = 0.5
     hole_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # out of the hole, unit
     success_threshold: float = 0.1  # tip-to-hole-bottom distance for success
@@ -192,8 +194,14 @@ class Task:
         `goal_distance` along +x from where the condition starts (0 once there)."""
         cond = obs.condition if condition is None else condition
         if self.goal == "travel":
+            if self.fallen(obs):  # it will not get up: none of the way counts
+                return self.goal_distance
             return max(0.0, self.goal_distance - self.travelled(obs, cond))
         return float(np.linalg.norm(np.asarray(obs.ee[:3]) - self.hole_bottom(cond)))
+
+    def fallen(self, obs: Observation) -> bool:
+        """Travel tasks with a `fall_height`: the root is below it."""
+        return self.fall_height is not None and float(obs.x[1]) < self.fall_height
 
     def travelled(self, obs: Observation, condition: int | Condition | None = None) -> float:
         """Travel tasks: metres the root has moved along +x since the condition's start."""
@@ -399,4 +407,58 @@ def swimmer() -> Task:
     )
 
 
-TASKS = {"peg2d": peg2d, "peg3d": peg3d, "arm7_peg": arm7_peg, "swimmer": swimmer}
+# walker: state [x, z (the root height), pitch, hips, knees, ankles, their velocities].
+WALKER_TARGET_SPEED = 2.1
+WALKER_TARGET_HEIGHT = 1.1
+WALKER_STANDING = (0.0, 1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _standing(pitch=0.0, hip_left=0.0, hip_right=0.0):
+    q = list(WALKER_STANDING)
+    q[2], q[3], q[6] = pitch, hip_left, hip_right
+    return tuple(q)
+
+
+def walker() -> Task:
+    x_dim = 18
+    weights, target = [0.0] * x_dim, [0.0] * x_dim
+    weights[9], target[9] = 1.0, WALKER_TARGET_SPEED  # wv: qvel[0], forward speed
+    weights[1], target[1] = 100.0, WALKER_TARGET_HEIGHT  # wh: qpos[1], root height
+    weights[2] = 10.0  # the torso upright (pitch 0): without it the optimum lurches
+    tests = (  # leaning, stepping or pushed starts, none seen in training
+        Condition(init_qpos=_standing(pitch=0.05)),
+        Condition(init_qpos=_standing(pitch=-0.05)),
+        Condition(init_qpos=_standing(hip_left=-0.1, hip_right=0.1)),
+        Condition(init_qpos=WALKER_STANDING, init_qvel=(0.2,) + (0.0,) * 8),
+    )
+    return Task(
+        name="walker",
+        model_file="walker.xml",
+        horizon=500,
+        dt=0.01,
+        substeps=5,
+        nq=9,
+        nu=6,
+        conditions=(Condition(init_qpos=WALKER_STANDING),),
+        test_conditions=tests,
+        ee_sites=("torso_top",),
+        gravity_compensation=False,
+        hole_body=None,
+        base_body=None,
+        goal="travel",
+        goal_distance=5.0,  # 5 s: an average of 1 m/s, half the target speed
+        fall_height=0.7,
+        success_threshold=1e-9,
+        cost=CostParams(wu=1e-4, wp=0.0, state_weights=tuple(weights),
+                        state_target=tuple(target)),
+        description=(
+            "Planar 7-link biped (torso, thighs, shins, feet), six driven joints. dX 18,"
+            " dU 6, 5 s at 100 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2.1)^2 + 1/2 wh"
+            " (z - 1.1)^2 (wu 1e-4, wv 1, wh 100) + 1/2 10 pitch^2; starts standing;"
+            " fallen below a root height of 0.7 m."
+        ),
+    )
+
+
+TASKS = {"peg2d": peg2d, "peg3d": peg3d, "arm7_peg": arm7_peg, "swimmer": swimmer,
+         "walker": walker}

@@ -88,6 +88,7 @@ def improvement(
     cur_cost: CostExpansion,
     cur_dynamics: LinearDynamics,
     cur_initial: InitialState,
+    actual_controller: LinearGaussianController | None = None,
 ) -> Improvement:
     """Predicted and actual improvement of `new_controller` over `prev_controller`.
 
@@ -95,10 +96,16 @@ def improvement(
     `prev_controller` (those `new_controller` was optimised on); cur_*: those fitted from
     the samples of `new_controller`. Shapes as in `expected_cost`. One compiled program
     (the three forward passes, not three dispatches).
+
+    `actual_controller` (default `new_controller`) is the one whose cost under the
+    current fit counts as the actual outcome: mirror-descent GPS passes the network's
+    new linearisation, its previous one as `prev_controller` (the network, not the
+    controller, is what the step is meant to improve).
     """
+    actual_controller = new_controller if actual_controller is None else actual_controller
     previous = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, prev_controller))
     predicted = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, new_controller))
-    actual = jnp.sum(expected_cost(cur_cost, cur_dynamics, cur_initial, new_controller))
+    actual = jnp.sum(expected_cost(cur_cost, cur_dynamics, cur_initial, actual_controller))
     return Improvement(
         previous=previous,
         predicted=predicted,

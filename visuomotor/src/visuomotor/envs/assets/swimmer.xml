@@ -11,7 +11,7 @@
 -->
 <mujoco model="visuomotor_swimmer">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.01" integrator="RK4" gravity="0 0 0" density="1000" viscosity="0.001">
+  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0" density="1000" viscosity="0.001">
     <flag contact="disable"/>
   </option>
   <visual>
