@@ -4,6 +4,7 @@ trained and evaluated alone, and a run resumes."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from visuomotor.config import from_dict
 from visuomotor.train import train
@@ -101,3 +102,27 @@ def test_a_failed_trajectory_step_keeps_the_controller(monkeypatch):
     assert state.conditions[1].controller is before[1]
     assert state.conditions[0].controller is not before[0]
     assert all(np.isfinite(metrics["policy_distance"]))
+
+
+def test_the_held_out_distances_are_to_the_held_out_holes():
+    """policy_test_distance[c]: the network's peg tip at the end, to held-out hole c
+    (measured here from the simulator's own hole site)."""
+    from flax import nnx
+
+    from visuomotor import envs
+    from visuomotor.algorithms import BADMMGPS
+    from visuomotor.envs import rollout
+
+    algorithm = BADMMGPS(_config(), envs.make("peg2d", short=30))
+    state = algorithm.initial_state()
+    metrics = algorithm.iterate(state)
+    algorithm.close()
+    test_task = envs.make("peg2d", short=30, split="test")
+    agent = test_task.make_agent()
+    graphdef, params = nnx.split(state.policy)
+    for c in range(test_task.num_conditions):
+        out = rollout(agent, lambda t, obs: np.asarray(
+            nnx.merge(graphdef, params).mean(obs.x), np.float64), c)
+        hole = agent.hole_bottom()  # the scene of the last reset: condition c
+        assert metrics["policy_test_distance"][c] == pytest.approx(
+            float(np.linalg.norm(out.EE[-1, :3] - hole)), rel=1e-5)

@@ -55,6 +55,12 @@ class InitialControllerConfig:
     #: at x0) to the LQR holding controller; without it gravity on unactuated or
     #: uncompensated bodies pulls the arm away from x0.
     hold_torque: bool = True
+    #: Start from a demonstration instead (`visuomotor.demonstrations`: iLQG with the
+    #: true model by continuation, stabilised by its own linear feedback; the walker),
+    #: with `initial_variance` as its covariance; its stages and iLQG iterations per stage.
+    demonstration: bool = False
+    demonstration_stages: int = 3
+    demonstration_iterations: int = 30
 
 
 @dataclass(frozen=True)

@@ -157,11 +157,18 @@ class BADMMGPS(TrajectoryOptimization):
         record["trajopt_failed"] = [r is None for r in results]
 
         t = time.perf_counter()
-        policy_distance = [self._policy_distance(state.policy, self.agent, self.task, c)
-                           for c in range(self.task.num_conditions)]
-        policy_test_distance = [] if self.test_task is None else [
-            self._policy_distance(state.policy, self.test_agent, self.test_task, c)
+        train = [self._network_alone(state.policy, self.agent, self.task, c)
+                 for c in range(self.task.num_conditions)]
+        test = [] if self.test_task is None else [
+            self._network_alone(state.policy, self.test_agent, self.test_task, c)
             for c in range(self.test_task.num_conditions)]
+        # (held-out observations are measured on the held-out task: its own holes)
+        evaluation = {"policy_distance": [self.task.distance(o) for o in train],
+                      "policy_test_distance": [self.test_task.distance(o) for o in test]}
+        if self.task.goal == "travel":
+            evaluation |= {"policy_travelled": [self.task.travelled(o) for o in train],
+                           "policy_test_travelled": [self.test_task.travelled(o)
+                                                     for o in test]}
         timings["evaluation"] = time.perf_counter() - t
 
         state.samples_per_condition += cfg.samples_per_condition
@@ -169,8 +176,7 @@ class BADMMGPS(TrajectoryOptimization):
         state.wall_time += elapsed
         metrics = {"iteration": state.iteration,
                    "samples_per_condition": state.samples_per_condition, **record,
-                   "policy_distance": policy_distance,
-                   "policy_test_distance": policy_test_distance,
+                   **evaluation,
                    "policy_loss": list(losses),
                    "nu_mean": [float(jnp.mean(nu)) for _, nu in state.duals or []],
                    "seconds": timings | {"total": elapsed}, "wall_time": state.wall_time}
@@ -244,16 +250,16 @@ class BADMMGPS(TrajectoryOptimization):
         return before, float(weighted_loss(policy, *pairs))
 
     @staticmethod
-    def _policy_distance(policy: GaussianPolicy, agent, task: Task, condition: int) -> float:
-        """Final distance to the target of the network's mean action, without noise (no
+    def _network_alone(policy: GaussianPolicy, agent, task: Task,
+                       condition: int) -> Observation:
+        """The last observation of the network's mean action, without noise (no
         controller involved), on `task`'s condition."""
         graphdef, params = nnx.split(policy)
         mean = _compiled_mean(graphdef)
         out = rollout(agent, lambda t, obs: np.asarray(mean(params, obs.x), np.float64),
                       condition)
-        last = Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
+        return Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
                            condition=condition)
-        return float(task.distance(last))
 
 
 class MDGPS(BADMMGPS):

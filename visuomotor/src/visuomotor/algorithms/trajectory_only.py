@@ -155,9 +155,12 @@ class TrajectoryOptimization:
             # gains of ~1 N m/rad the "holding" controller would let the arm collapse
             # onto the table. Feed forward the torque that holds x0.
             hold = self.agent.holding_torque(c) if ic.hold_torque else None
-            ctrl = initial_controller(x0, self.task.dU, self.task.T, self.task.dt, settings,
-                                      state_order=self.agent.actuated_state_order(),
-                                      feedforward=hold)
+            if ic.demonstration:
+                ctrl = self._demonstration(c)
+            else:
+                ctrl = initial_controller(x0, self.task.dU, self.task.T, self.task.dt,
+                                          settings, state_order=self.agent.actuated_state_order(),
+                                          feedforward=hold)
             prior = None
             if self.config.dynamics.prior == "gmm":
                 d = self.config.dynamics
@@ -173,6 +176,17 @@ class TrajectoryOptimization:
             conditions.append(ConditionState(controller=ctrl, prior=prior))
         return TrainingState(iteration=0, conditions=conditions,
                              key=jax.random.PRNGKey(self.config.seed))
+
+    def _demonstration(self, c: int) -> LinearGaussianController:
+        """Condition c's demonstration (iLQG by continuation, `visuomotor.demonstrations`)."""
+        from visuomotor.demonstrations import DemonstrationSettings, demonstration
+
+        ic = self.config.initial_controller
+        settings = DemonstrationSettings(stages=ic.demonstration_stages,
+                                         iterations=ic.demonstration_iterations,
+                                         variance=ic.initial_variance)
+        controller, _ = demonstration(self.task, c, settings, agent=self.agent)
+        return controller
 
     #: The stages of an iteration, timed separately in `iterate`'s metrics["seconds"].
     STAGES = ("sampling", "cost", "gmm", "dynamics", "trajopt")

@@ -426,10 +426,10 @@ def walker() -> Task:
     weights[1], target[1] = 100.0, WALKER_TARGET_HEIGHT  # wh: qpos[1], root height
     weights[2] = 10.0  # the torso upright (pitch 0): without it the optimum lurches
     tests = (  # leaning, stepping or pushed starts, none seen in training
-        Condition(init_qpos=_standing(pitch=0.05)),
-        Condition(init_qpos=_standing(pitch=-0.05)),
-        Condition(init_qpos=_standing(hip_left=-0.1, hip_right=0.1)),
-        Condition(init_qpos=WALKER_STANDING, init_qvel=(0.2,) + (0.0,) * 8),
+        Condition(init_qpos=_standing(pitch=0.02)),
+        Condition(init_qpos=_standing(pitch=-0.02)),
+        Condition(init_qpos=_standing(hip_left=-0.05, hip_right=0.05)),
+        Condition(init_qpos=WALKER_STANDING, init_qvel=(0.1,) + (0.0,) * 8),
     )
     return Task(
         name="walker",

@@ -1,0 +1,136 @@
+"""Demonstrations: a trajectory with the linear feedback that stabilises it, to start a
+learner from (the paper initialises its walker this way).
+
+The paper's walker demonstration came from elsewhere; ours is made here, with no data
+to download, by iLQG with the true model (`algorithms.ilqg`) and continuation on the
+task's state target: the first stage asks iLQG to hold the start state (for the walker:
+to stand, which it cannot do with joint PD alone; iLQG finds the balance), and each
+further stage moves the target a step toward the task's own (for the walker: speeds
+of 0.7, 1.4, then 2.1 m/s and a root height going from 1.2 to 1.1 m), warm-started from
+the previous stage's controller. Straight from a holding controller, iLQG's optimum
+lurches forward and falls; by continuation it walks upright.
+
+The demonstration is then stabilised with linear feedback, u_t = u_bar_t + K_t (x_t -
+x_bar_t): K_t is time-varying LQR on the true model linearised along it, with a cost that
+tracks it (`stabilise`). iLQG's own gains serve its cost, which cares about speed, height
+and pitch only: with them the walker fell under torque noise of 1 N m in the first GPS
+samples (4 of 5); with tracking gains none of 5 noisy rollouts fell. The covariance is
+`variance` * I, the learner's first exploration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+import numpy as np
+
+from visuomotor.controllers import LinearGaussianController
+from visuomotor.envs import Task
+
+
+@dataclass(frozen=True)
+class DemonstrationSettings:
+    #: Continuation stages after the first (holding the start): the target moves in
+    #: `stages` equal steps from the start state to the task's target.
+    stages: int = 3
+    #: iLQG iterations per stage, all of them run (a stroke or a step improves the cost
+    #: by little at first: the swimmer's iLQG would stop after 3 iterations at rest).
+    iterations: int = 30
+    #: The PD holding controller of the first stage's first rollout.
+    stiffness: float = 100.0
+    damping: float = 10.0
+    #: The tracking cost of the stabilising feedback: 1/2 (x - x_bar)^T Q (x - x_bar) +
+    #: 1/2 (u - u_bar)^T R (u - u_bar), Q = `track_position` on qpos (but the root's x,
+    #: which may drift) and `track_velocity` on qvel, R = `track_action` * I.
+    track_position: float = 100.0
+    track_velocity: float = 1.0
+    track_action: float = 0.1
+    #: Finite-difference step of the true model's linearisation for the tracking LQR:
+    #: 1e-2 averages over a foot's touchdown within a control step, where 1e-6 (iLQG's)
+    #: gives gains of 1e6 and more on the root height at a few steps.
+    linearisation_step: float = 1e-2
+    #: Covariance of the returned controller, times I.
+    variance: float = 1.0
+
+
+def holding_controller(task: Task, condition: int, stiffness: float, damping: float,
+                       agent=None) -> LinearGaussianController:
+    """PD on every actuated joint toward the condition's start pose, at every step."""
+    agent = task.make_agent() if agent is None else agent
+    x0 = np.asarray(agent.reset(condition).x)
+    order = agent.actuated_state_order()
+    T, dU, dX = task.T, task.dU, task.dX
+    K = np.zeros((T, dU, dX))
+    for j in range(dU):
+        K[:, j, order[j]] = -stiffness
+        K[:, j, order[dU + j]] = -damping
+    k = -np.einsum("tux,x->tu", K, x0)
+    return LinearGaussianController.from_covariance(K, k, np.broadcast_to(np.eye(dU), (T, dU, dU)))
+
+
+def staged_targets(task: Task, x0: np.ndarray, stages: int) -> list[tuple[float, ...]]:
+    """The state targets of the continuation: x0 on the weighted entries (hold the start),
+    then `stages` equal steps to the task's target."""
+    weights = np.asarray(task.cost.state_weights)
+    goal = np.asarray(task.cost.state_target)
+    start = np.where(weights > 0, x0, goal)
+    return [tuple(start + s / stages * (goal - start)) for s in range(stages + 1)]
+
+
+def demonstration(task: Task, condition: int, settings: DemonstrationSettings | None = None,
+                  agent=None, progress=None):
+    """A demonstration on `condition`: (controller, list of each stage's ILQGResult).
+
+    Needs a task with a state cost (`task.cost.state_weights`); `progress(stage, result)`
+    is called after every stage."""
+    from visuomotor.algorithms.ilqg import ilqg
+
+    if not task.cost.state_weights:
+        raise ValueError(f"task {task.name!r} has no state target to continue on; "
+                         f"demonstrations are made for tasks with a state cost (walker)")
+    settings = DemonstrationSettings() if settings is None else settings
+    agent = task.make_agent() if agent is None else agent
+    controller = holding_controller(task, condition, settings.stiffness, settings.damping,
+                                    agent)
+    x0 = np.asarray(agent.reset(condition).x)
+    results = []
+    for stage, target in enumerate(staged_targets(task, x0, settings.stages)):
+        staged = task.replace(cost=dataclasses.replace(task.cost, state_target=target))
+        result = ilqg(staged, condition, iterations=settings.iterations,
+                      initial_controller=controller, agent=agent,
+                      controller_variance=settings.variance, tol=0.0)
+        controller = result.controller
+        results.append(result)
+        if progress is not None:
+            progress(stage, result)
+    nominal = results[-1].trajectory
+    return stabilise(task, condition, nominal.x, nominal.u, settings, agent), results
+
+
+def stabilise(task: Task, condition: int, x_bar: np.ndarray, u_bar: np.ndarray,
+              settings: DemonstrationSettings, agent=None) -> LinearGaussianController:
+    """Time-varying LQR that tracks (x_bar (T, dX), u_bar (T, dU)) on the true model
+    linearised along it; the returned controller reproduces the trajectory exactly."""
+    from visuomotor.algorithms.ilqg import true_dynamics
+    from visuomotor.trajopt import QuadraticCost, lqr_backward
+
+    T, dX, dU = task.T, task.dX, task.dU
+    q = np.zeros(dX)
+    q[1:task.nq] = settings.track_position
+    q[task.nq:2 * task.nq] = settings.track_velocity
+    C = jnp.broadcast_to(jnp.diag(jnp.asarray(np.r_[q, np.full(dU, settings.track_action)])),
+                         (T, dX + dU, dX + dU))
+    z = jnp.asarray(np.concatenate([x_bar, u_bar], axis=1))
+    cost = QuadraticCost(C=C, c=-jnp.einsum("tij,tj->ti", C, z),
+                         const=0.5 * jnp.einsum("ti,tij,tj->t", z, C, z))
+    dynamics = true_dynamics(task, condition, x_bar, u_bar, agent=agent,
+                             eps=settings.linearisation_step)
+    solved = lqr_backward(cost, dynamics)
+    if not bool(solved.ok):
+        raise RuntimeError(f"{task.name}: the tracking LQR failed (Quu not positive definite)")
+    K = np.asarray(solved.controller.K)
+    k = u_bar - np.einsum("tux,tx->tu", K, x_bar)  # exactly u_bar on the nominal
+    cov = np.broadcast_to(settings.variance * np.eye(dU), (T, dU, dU))
+    return LinearGaussianController.from_covariance(K, k, cov)
