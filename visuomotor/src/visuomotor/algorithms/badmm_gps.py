@@ -4,12 +4,15 @@ One iteration, on top of the controller-only learner's sampling and fitting:
 1. per condition: sample the controller, expand the cost, fit the dynamics (as
    `TrajectoryOptimization`);
 2. per condition, the trajectory step: LQR on c + lambda_t^T u - nu_t log pi (pi the
-   network linearised around this condition's samples) under KL(p || p_prev) <= epsilon;
+   network linearised around this condition's samples, with the GMM prior of
+   `gps.PolicyPrior`) under KL(p || p_prev) <= epsilon, p_prev the controller that drew
+   the samples;
 3. the policy step: the network is fitted to every new controller's mean action at the
    samples' states, weighted by the controller's precision; its covariance is the inverse
    of the mean precision;
 4. per condition, the dual step on lambda_t and the nu_t schedule, from the new
    controller's state-action marginals and the re-linearised network;
+   (steps 2-4 are repeated `[gps] inner_iterations` times on the same samples)
 5. the network alone (its mean, no controller, no noise) is rolled out on every training
    condition and on every held-out (test) condition of the task.
 
@@ -147,8 +150,9 @@ class BADMMGPS(TrajectoryOptimization):
 
             t = time.perf_counter()
             losses = self._policy_step(state, [f[0] for f in fits])
-            for c, (batch, *_), result in zip(range(len(fits)), fits, results, strict=True):
+            for c, result in enumerate(results):
                 if result is not None:
+                    batch = fits[c][0]
                     self._update_duals(state, c, jnp.asarray(batch.x), result)
             timings["policy"] += time.perf_counter() - t
         record["kl"] = [float("nan") if r is None else float(r.kl) for r in results]
