@@ -13,8 +13,9 @@ lurches forward and falls; by continuation it walks upright.
 The demonstration is then stabilised with linear feedback, u_t = u_bar_t + K_t (x_t -
 x_bar_t): K_t is time-varying LQR on the true model linearised along it, with a cost that
 tracks it (`stabilise`). iLQG's own gains serve its cost, which cares about speed, height
-and pitch only: with them the walker fell under torque noise of 1 N m in the first GPS
-samples (4 of 5); with tracking gains none of 5 noisy rollouts fell. The covariance is
+and pitch only: with them 4 of the walker's first 5 GPS samples (torque noise of 1 N m)
+fell; with tracking gains 0 of 5 noisy rollouts fell in a first check, and in GPS runs
+one or two of the first five samples still fall. The covariance is
 `variance` * I, the learner's first exploration.
 """
 
