@@ -371,15 +371,26 @@ SWIMMER_INIT_JOINTS = ((0.3, -0.3), (-0.3, 0.3))
 SWIMMER_TEST_INIT_JOINTS = ((0.2, -0.4), (-0.4, 0.1))
 
 
+def _state_cost(x_dim: int, wu: float, terms: dict[int, tuple[float, float]]) -> CostParams:
+    """1/2 wu |u|^2 + 1/2 sum_i w_i (x_i - target_i)^2 over terms {i: (w_i, target_i)}."""
+    weights, target = [0.0] * x_dim, [0.0] * x_dim
+    for i, (w, t) in terms.items():
+        weights[i], target[i] = w, t
+    return CostParams(wu=wu, wp=0.0, state_weights=tuple(weights), state_target=tuple(target))
+
+
+def _travel_task(**fields) -> Task:
+    """A "travel" task: no hole, no arm base, no gravity compensation; success is the
+    goal distance reached."""
+    return Task(gravity_compensation=False, hole_body=None, base_body=None, goal="travel",
+                success_threshold=1e-9, **fields)
+
+
 def swimmer() -> Task:
     def cond(joints, heading=0.0):
         return Condition(init_qpos=(0.0, 0.0, heading, *joints))
 
-    speed = [0.0] * 10
-    speed[5] = SWIMMER_TARGET_SPEED  # qvel[0], the head's x velocity
-    v_x_only = [0.0] * 10
-    v_x_only[5] = 1.0  # wv
-    return Task(
+    return _travel_task(
         name="swimmer",
         model_file="swimmer.xml",
         horizon=400,
@@ -391,14 +402,9 @@ def swimmer() -> Task:
         test_conditions=tuple(cond(j, h) for j, h in zip(SWIMMER_TEST_INIT_JOINTS, (0.2, -0.2),
                                                          strict=True)),
         ee_sites=("nose",),
-        gravity_compensation=False,
-        hole_body=None,
-        base_body=None,
-        goal="travel",
         goal_distance=SWIMMER_GOAL_DISTANCE,
-        success_threshold=1e-9,  # the goal distance reached
-        cost=CostParams(wu=2e-5, wp=0.0, state_weights=tuple(v_x_only),
-                        state_target=tuple(speed)),
+        # wv = 1 on qvel[0], the head's x velocity
+        cost=_state_cost(10, wu=2e-5, terms={5: (1.0, SWIMMER_TARGET_SPEED)}),
         description=(
             "Three-link swimmer in a viscous fluid (MuJoCo's ellipsoid fluid model), two"
             " driven joints. dX 10, dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv"
@@ -420,18 +426,18 @@ def _standing(pitch=0.0, hip_left=0.0, hip_right=0.0):
 
 
 def walker() -> Task:
-    x_dim = 18
-    weights, target = [0.0] * x_dim, [0.0] * x_dim
-    weights[9], target[9] = 1.0, WALKER_TARGET_SPEED  # wv: qvel[0], forward speed
-    weights[1], target[1] = 100.0, WALKER_TARGET_HEIGHT  # wh: qpos[1], root height
-    weights[2] = 10.0  # the torso upright (pitch 0): without it the optimum lurches
+    cost = _state_cost(18, wu=1e-4, terms={
+        9: (1.0, WALKER_TARGET_SPEED),  # wv: qvel[0], forward speed
+        1: (100.0, WALKER_TARGET_HEIGHT),  # wh: qpos[1], root height
+        2: (10.0, 0.0),  # the torso upright: without it the optimum lurches
+    })
     tests = (  # leaning, stepping or pushed starts, none seen in training
         Condition(init_qpos=_standing(pitch=0.02)),
         Condition(init_qpos=_standing(pitch=-0.02)),
         Condition(init_qpos=_standing(hip_left=-0.05, hip_right=0.05)),
         Condition(init_qpos=WALKER_STANDING, init_qvel=(0.1,) + (0.0,) * 8),
     )
-    return Task(
+    return _travel_task(
         name="walker",
         model_file="walker.xml",
         horizon=500,
@@ -442,15 +448,9 @@ def walker() -> Task:
         conditions=(Condition(init_qpos=WALKER_STANDING),),
         test_conditions=tests,
         ee_sites=("torso_top",),
-        gravity_compensation=False,
-        hole_body=None,
-        base_body=None,
-        goal="travel",
         goal_distance=5.0,  # 5 s: an average of 1 m/s, half the target speed
         fall_height=0.7,
-        success_threshold=1e-9,
-        cost=CostParams(wu=1e-4, wp=0.0, state_weights=tuple(weights),
-                        state_target=tuple(target)),
+        cost=cost,
         description=(
             "Planar 7-link biped (torso, thighs, shins, feet), six driven joints. dX 18,"
             " dU 6, 5 s at 100 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2.1)^2 + 1/2 wh"
