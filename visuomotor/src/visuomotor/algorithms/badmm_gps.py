@@ -94,6 +94,9 @@ class BADMMGPS(TrajectoryOptimization):
         # The held-out conditions, on which only the network is ever run.
         self.test_task = task.test_split() if task.test_conditions else None
         self.test_agent = self.test_task.make_agent() if self.test_task else None
+        #: This iteration's linearisations of the network: (condition, policy steps) ->
+        #: (the states x it is around, the linear-Gaussian controller); see `_linearize`.
+        self._linearizations: dict[tuple[int, int], tuple[jax.Array, Any]] = {}
 
     def initial_state(self) -> GPSState:
         base = super().initial_state()
@@ -118,23 +121,26 @@ class BADMMGPS(TrajectoryOptimization):
         timings = dict.fromkeys(self.STAGES, 0.0)
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
         timed = stage_timer(timings)
-        fits, record = [], {k: [] for k in ("distance", "kl", "eta", "trajopt_failed")}
+        self._linearizations.clear()
+        fits, samples = [], []
+        record = {k: [] for k in ("distance", "kl", "eta", "trajopt_failed")}
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
+            x = jnp.asarray(batch.x)  # the one array every linearisation of c is around
             if state.policy_priors[c] is not None:
                 state.policy_priors[c].add(batch.x)
             # The step size adapts once per iteration; BADMM's KL bound is to the
             # controller that drew these samples, in every inner iteration.
-            epsilon = self._step_bound(state, c, expansion, dynamics, initial,
-                                       jnp.asarray(batch.x))
+            epsilon = self._step_bound(state, c, expansion, dynamics, initial, x)
             cs.last = (expansion, dynamics, initial, cs.controller)
-            fits.append((batch, expansion, dynamics, initial, cs.controller, epsilon))
+            fits.append((x, expansion, dynamics, initial, cs.controller, epsilon))
+            samples.append(batch)
             record["distance"].append(self._final_distance(c, batch))
 
         for _ in range(self.config.gps.inner_iterations):
             results = []
-            for c, (batch, expansion, dynamics, initial, anchor, epsilon) in enumerate(fits):
-                cs, x = state.conditions[c], jnp.asarray(batch.x)
+            for c, (x, expansion, dynamics, initial, anchor, epsilon) in enumerate(fits):
+                cs = state.conditions[c]
                 try:
                     result = timed("trajopt", self._trajectory_step, state, c, expansion,
                                    dynamics, initial, x, anchor, epsilon)
@@ -149,11 +155,10 @@ class BADMMGPS(TrajectoryOptimization):
                 results.append(result)
 
             t = time.perf_counter()
-            losses = self._policy_step(state, [f[0] for f in fits])
+            losses = self._policy_step(state, samples)
             for c, result in enumerate(results):
                 if result is not None:
-                    batch = fits[c][0]
-                    self._update_duals(state, c, jnp.asarray(batch.x), result)
+                    self._update_duals(state, c, fits[c][0], result)
             timings["policy"] += time.perf_counter() - t
         record["kl"] = [float("nan") if r is None else float(r.kl) for r in results]
         record["eta"] = [cs.eta for cs in state.conditions]
@@ -219,7 +224,18 @@ class BADMMGPS(TrajectoryOptimization):
     def _linearize(self, state: GPSState, c: int, x: jax.Array):
         """The network as a linear-Gaussian controller around condition c's samples x,
         each step's fit pulled toward the condition's GMM prior (refitted first if the
-        network changed since)."""
+        network changed since). Within an iteration the same (x, network) is asked for
+        more than once (mirror descent's step size and its step; BADMM's dual step and
+        the next inner iteration's trajectory step): computed once."""
+        key = (c, state.policy_steps)
+        cached = self._linearizations.get(key)
+        if cached is not None and cached[0] is x:
+            return cached[1]
+        linear_policy = self._fit_linearization(state, c, x)
+        self._linearizations[key] = (x, linear_policy)
+        return linear_policy
+
+    def _fit_linearization(self, state: GPSState, c: int, x: jax.Array):
         policy, prior = state.policy, state.policy_priors[c]
         mean = policy.mean(x).astype(jnp.float64)
         niw = None
