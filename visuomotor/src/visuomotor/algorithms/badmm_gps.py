@@ -300,15 +300,10 @@ class MDGPS(BADMMGPS):
         cs, anchors = state.conditions[c], state.last_anchors
         if cs.last is None or anchors is None or anchors[c] is None:
             return self._epsilon(cs, expansion, dynamics, initial)
-        cfg = self.config.algorithm
         last_cost, last_dynamics, last_initial, _ = cs.last
-        impr = trajopt.improvement(anchors[c], cs.controller, last_cost, last_dynamics,
-                                   last_initial, expansion, dynamics, initial,
-                                   actual_controller=self._linearize(state, c, x))
-        cs.step_mult = float(trajopt.new_step_mult(
-            impr.predicted_impr, impr.actual_impr, cs.step_mult, cfg.min_step_mult,
-            cfg.max_step_mult))
-        return cfg.kl_step * cs.step_mult * self.task.T
+        return self._adapted_epsilon(cs, trajopt.improvement(
+            anchors[c], cs.controller, last_cost, last_dynamics, last_initial, expansion,
+            dynamics, initial, actual_controller=self._linearize(state, c, x)))
 
     def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x,
                          anchor, epsilon: float):

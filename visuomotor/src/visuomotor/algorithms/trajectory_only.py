@@ -154,10 +154,10 @@ class TrajectoryOptimization:
             # passive wrist and loads the arm (~5 N m at the shoulder): with position
             # gains of ~1 N m/rad the "holding" controller would let the arm collapse
             # onto the table. Feed forward the torque that holds x0.
-            hold = self.agent.holding_torque(c) if ic.hold_torque else None
             if ic.demonstration:
                 ctrl = self._demonstration(c)
             else:
+                hold = self.agent.holding_torque(c) if ic.hold_torque else None
                 ctrl = initial_controller(x0, self.task.dU, self.task.T, self.task.dt,
                                           settings, state_order=self.agent.actuated_state_order(),
                                           feedforward=hold)
@@ -253,12 +253,18 @@ class TrajectoryOptimization:
         if cs.last is not None:
             # Did the last step improve as much as its model predicted?
             last_cost, last_dynamics, last_initial, last_controller = cs.last
-            impr = trajopt.improvement(last_controller, cs.controller, last_cost,
-                                       last_dynamics, last_initial, expansion, dynamics,
-                                       initial)
-            cs.step_mult = float(trajopt.new_step_mult(
-                impr.predicted_impr, impr.actual_impr, cs.step_mult,
-                cfg.min_step_mult, cfg.max_step_mult))
+            return self._adapted_epsilon(cs, trajopt.improvement(
+                last_controller, cs.controller, last_cost, last_dynamics, last_initial,
+                expansion, dynamics, initial))
+        return cfg.kl_step * cs.step_mult * self.task.T
+
+    def _adapted_epsilon(self, cs: ConditionState, impr: trajopt.Improvement) -> float:
+        """Scale the step multiplier by how the last step's improvement came out, and
+        return the new bound kl_step * step_mult * T."""
+        cfg = self.config.algorithm
+        cs.step_mult = float(trajopt.new_step_mult(
+            impr.predicted_impr, impr.actual_impr, cs.step_mult,
+            cfg.min_step_mult, cfg.max_step_mult))
         return cfg.kl_step * cs.step_mult * self.task.T
 
     def _step(self, cs: ConditionState, expansion, dynamics, initial) -> trajopt.TrajOptResult:
