@@ -11,7 +11,6 @@ is first imported.
 
 from __future__ import annotations
 
-import contextlib
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -208,8 +207,11 @@ class MujocoAgent:
             self._renderer = None
 
     def __del__(self):
-        with contextlib.suppress(Exception):
+        # Not contextlib.suppress: at interpreter exit module globals may already be None.
+        try:  # noqa: SIM105
             self.close()
+        except Exception:
+            pass
 
     # -- internals -------------------------------------------------------------------------
     def _apply_condition(self, cond: Condition) -> None:

@@ -1,16 +1,22 @@
 """Neural-network policies of guided policy search: a Gaussian around any network, with
 an observation-independent covariance (Section 4 of the paper), trained by supervised
-learning on the controllers' actions weighted by their precisions.
+learning on the controllers' actions weighted by their precisions; full-state MLPs and
+the visuomotor spatial-softmax network (Section 5.1).
 """
 
 from visuomotor.policy.gaussian import GaussianPolicy, covariance_from_precisions
 from visuomotor.policy.networks import MLP
 from visuomotor.policy.training import TrainingSettings, fit, weighted_loss
+from visuomotor.policy.vision import HEADS, PoseRegressor, SpatialSoftmax, VisuomotorNetwork
 
 __all__ = [
+    "HEADS",
     "MLP",
     "GaussianPolicy",
+    "PoseRegressor",
+    "SpatialSoftmax",
     "TrainingSettings",
+    "VisuomotorNetwork",
     "covariance_from_precisions",
     "fit",
     "weighted_loss",

@@ -28,8 +28,12 @@ class GaussianPolicy(nnx.Module):
     """N(network((o - obs_mean) / obs_scale), cov) over actions of size `action_dim`."""
 
     def __init__(self, network: nnx.Module, obs_dim: int, action_dim: int, *,
-                 spec: dict[str, Any] | None = None) -> None:
+                 spec: dict[str, Any] | None = None,
+                 standardized_dims: int | None = None) -> None:
         self.network = network
+        #: Only the first `standardized_dims` inputs are standardised (all if None): a
+        #: visuomotor observation's pixels go to the network as they are.
+        self.standardized_dims = obs_dim if standardized_dims is None else standardized_dims
         self.obs_mean = Statistic(jnp.zeros(obs_dim, jnp.float32))
         self.obs_scale = Statistic(jnp.ones(obs_dim, jnp.float32))
         self.normalized = Statistic(jnp.array(False))
@@ -48,6 +52,21 @@ class GaussianPolicy(nnx.Module):
                       rngs=nnx.Rngs(seed))
         return cls(network, obs_dim, action_dim, spec=spec)
 
+    @classmethod
+    def visuomotor(cls, image_size: int, config_dim: int, action_dim: int, *,
+                   head: str = "spatial_softmax", hidden: tuple[int, ...] = (40, 40),
+                   seed: int = 0) -> GaussianPolicy:
+        """A policy around `VisuomotorNetwork`: observations [configuration (dC); RGB
+        image (image_size^2 * 3)]; only the configuration is standardised."""
+        from visuomotor.policy.vision import VisuomotorNetwork
+
+        spec = {"kind": "visuomotor", "image_size": image_size, "config_dim": config_dim,
+                "action_dim": action_dim, "head": head, "hidden": list(hidden), "seed": seed}
+        network = VisuomotorNetwork(image_size, config_dim, action_dim, head=head,
+                                    hidden=hidden, rngs=nnx.Rngs(seed))
+        return cls(network, config_dim + image_size * image_size * 3, action_dim,
+                   spec=spec, standardized_dims=config_dim)
+
     @property
     def obs_dim(self) -> int:
         return self.obs_mean.get_value().shape[0]
@@ -59,11 +78,16 @@ class GaussianPolicy(nnx.Module):
     def set_normalization(self, observations: jax.Array) -> None:
         """Normalise inputs by the mean and standard deviation of `observations` (M, dO)
         (done once, on the first training data, so that the network's inputs keep their
-        meaning from one iteration to the next); constant inputs are only centred."""
-        obs = jnp.asarray(observations, jnp.float64).reshape(-1, self.obs_dim)
+        meaning from one iteration to the next); constant inputs are only centred, and
+        inputs past `standardized_dims` left alone."""
+        n = self.standardized_dims
+        obs = jnp.asarray(observations, jnp.float64).reshape(-1, self.obs_dim)[:, :n]
         std = jnp.std(obs, axis=0)
-        self.obs_mean.set_value(jnp.mean(obs, axis=0).astype(jnp.float32))
-        self.obs_scale.set_value(jnp.where(std > 1e-8, std, 1.0).astype(jnp.float32))
+        rest = self.obs_dim - n
+        mean = jnp.concatenate([jnp.mean(obs, axis=0), jnp.zeros(rest)])
+        scale = jnp.concatenate([jnp.where(std > 1e-8, std, 1.0), jnp.ones(rest)])
+        self.obs_mean.set_value(mean.astype(jnp.float32))
+        self.obs_scale.set_value(scale.astype(jnp.float32))
         self.normalized.set_value(jnp.array(True))
 
     def mean(self, observations: jax.Array) -> jax.Array:
@@ -108,15 +132,21 @@ class GaussianPolicy(nnx.Module):
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GaussianPolicy:
-        """A policy saved by `save`, its MLP rebuilt from the file."""
+        """A policy saved by `save`, its network (MLP or visuomotor) rebuilt from the file."""
         with np.load(path) as data:
             spec = json.loads(str(data["__spec__"]))
-        if not spec or spec.get("kind") != "mlp":
-            raise ValueError(f"{Path(path)}: the network was not an MLP built by "
-                             "GaussianPolicy.mlp. Fix: build the policy yourself and call "
-                             "load_state(path).")
-        policy = cls.mlp(spec["obs_dim"], spec["action_dim"], tuple(spec["hidden"]),
-                         activation=spec["activation"], seed=spec["seed"])
+        kind = spec.get("kind") if spec else None
+        if kind == "mlp":
+            policy = cls.mlp(spec["obs_dim"], spec["action_dim"], tuple(spec["hidden"]),
+                             activation=spec["activation"], seed=spec["seed"])
+        elif kind == "visuomotor":
+            policy = cls.visuomotor(spec["image_size"], spec["config_dim"],
+                                    spec["action_dim"], head=spec["head"],
+                                    hidden=tuple(spec["hidden"]), seed=spec["seed"])
+        else:
+            raise ValueError(f"{Path(path)}: the network was not built by "
+                             "GaussianPolicy.mlp or .visuomotor. Fix: build the policy "
+                             "yourself and call load_state(path).")
         policy.load_state(path)
         return policy
 
