@@ -46,7 +46,7 @@ from visuomotor.sampling import SampleBatch, SerialSampler
 
 
 def task_cost(task: Task, condition: int) -> SumCost:
-    """The task's cost for one condition: 1/2 wu |u|^2 + wp * penalty(ee - target)
+    """The task's cost for one condition: 1/2 wu |u|^2 + wp * rho(ee - target)
     (if wp > 0) + 1/2 sum_i w_i (x_i - target_i)^2 (if the task has state weights)."""
     c = task.cost
     terms = [ActionCost(weights=c.wu)]
@@ -54,7 +54,7 @@ def task_cost(task: Task, condition: int) -> SumCost:
         terms.append(EndEffectorCost(target=jnp.asarray(task.target(condition)),
                                      weights=jnp.asarray(task.ee_weights()), penalty=c.penalty,
                                      alpha=c.alpha, l2_weight=c.wp * c.l2,
-                                     l1_weight=c.wp * c.l1))
+                                     l1_weight=c.wp * c.l1, log_weight=c.wp * c.log))
     if c.state_weights:
         terms.append(StateCost(target=jnp.asarray(c.state_target),
                                weights=jnp.asarray(c.state_weights), penalty="l2"))

@@ -11,7 +11,9 @@ is first imported.
 
 from __future__ import annotations
 
+import atexit
 import os
+import weakref
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -19,7 +21,18 @@ import mujoco
 import numpy as np
 
 from visuomotor.envs.agent import Observation
+from visuomotor.envs.scenes import SceneSetter
 from visuomotor.envs.tasks import Condition, Task
+
+#: Agents holding a renderer; closed at exit, while the modules a renderer's own
+#: finaliser needs are still there (else it prints an error at interpreter exit).
+_RENDERING: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_renderers() -> None:
+    for agent in list(_RENDERING):
+        agent.close()
 
 
 class MujocoAgent:
@@ -47,6 +60,7 @@ class MujocoAgent:
         self._hole_body = None if task.hole_body is None else self._id(body, task.hole_body)
         self._base_body = None if task.base_body is None else self._id(body, task.base_body)
         self._hole_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "hole_bottom")
+        self._scenes = SceneSetter(m, self._hole_body)
         if self._base_body is not None:
             self._nominal_base = m.body_pos[self._base_body].copy()
         limited = m.actuator_ctrllimited.astype(bool)
@@ -198,6 +212,7 @@ class MujocoAgent:
             self.close()
             self._renderer = mujoco.Renderer(self.model, height=height, width=width)
             self._renderer_size = (height, width)
+            _RENDERING.add(self)
         self._renderer.update_scene(self.data, camera=self.camera)
         return self._renderer.render().copy()
 
@@ -220,6 +235,7 @@ class MujocoAgent:
             m.body_pos[self._hole_body] = cond.hole_pos
         if self._base_body is not None:
             m.body_pos[self._base_body] = self._nominal_base + np.asarray(cond.base_offset)
+        self._scenes.apply(cond.scene)
 
     def _observe(self) -> Observation:
         m, d, task = self.model, self.data, self.task

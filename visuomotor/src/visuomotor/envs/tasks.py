@@ -39,12 +39,15 @@ class Condition:
     hole_pos: world position of the centre of the hole bottom (the "hole" body origin).
     base_offset: added to the arm base body's position in the model.
     init_qpos / init_qvel: initial joint angles / velocities (init_qvel None = zeros).
+    scene: how the scene looks (envs/scenes.py: "plain", or a distractor variant); it
+        changes camera images only, never the physics.
     """
 
     init_qpos: tuple[float, ...]
     hole_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
     base_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     init_qvel: tuple[float, ...] | None = None
+    scene: str = "plain"
 
     def __post_init__(self):
         object.__setattr__(self, "hole_pos", _vec(self.hole_pos))
@@ -56,8 +59,9 @@ class Condition:
 
 @dataclass(frozen=True)
 class CostParams:
-    """c(x, u) = 1/2 wu |u|^2 + wp l12(d), d = ee_weights * (ee - target):
-    l12(d) = l2/2 |d|^2 + l1 sqrt(alpha + |d|^2)  (penalty "l12").
+    """c(x, u) = 1/2 wu |u|^2 + wp rho(d), d = ee_weights * (ee - target), with
+    rho(d) = l2/2 |d|^2 + l1 sqrt(alpha + |d|^2)  (penalty "l12", the simulated tasks) or
+    rho(d) = l2 |d|^2 + log log(alpha + |d|^2)  (penalty "log", the visuomotor tasks).
 
     ee_weights has one entry per ee dimension: 1 on points, 0 on point velocities.
     state_weights / state_target (dX entries each, or empty: none) add
@@ -70,6 +74,7 @@ class CostParams:
     l1: float = 1.0
     l2: float = 1.0
     penalty: str = "l12"
+    log: float = 1.0  # the "log" penalty's weight on log(alpha + |d|^2)
     ee_weights: tuple[float, ...] = ()
     state_weights: tuple[float, ...] = ()
     state_target: tuple[float, ...] = ()
@@ -98,6 +103,9 @@ class Task:
     fall_height: float | None = None  # travel: a root (qpos[1]) below this has fallen
     peg_length: float = 0.5
     hole_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # out of the hole, unit
+    #: Where each ee point is, from the hole bottom, when the task is done; empty: the
+    #: points evenly spaced from the hole bottom (tip) up the hole axis (peg_length).
+    target_offsets: tuple[tuple[float, float, float], ...] = ()
     success_threshold: float = 0.1  # tip-to-hole-bottom distance for success
     cost: CostParams = field(default_factory=CostParams)
     camera: str = "view"
@@ -140,13 +148,21 @@ class Task:
         return np.asarray(self._condition(condition).hole_pos, dtype=np.float64)
 
     def target(self, condition: int | Condition) -> np.ndarray:
-        """Target ee vector (dE,): tip at the hole bottom, base peg_length up the hole axis,
-        further points (if any) spread evenly between them; velocities zero."""
+        """Target ee vector (dE,): the hole bottom plus `target_offsets`, or else tip at
+        the hole bottom, base peg_length up the hole axis, further points (if any) spread
+        evenly between them; velocities zero."""
         bottom = self.hole_bottom(condition)
-        axis = np.asarray(self.hole_axis, dtype=np.float64)
         P = self.num_points
-        fractions = np.linspace(0.0, 1.0, P) if P > 1 else np.zeros(1)
-        points = bottom[None, :] + self.peg_length * fractions[:, None] * axis[None, :]
+        if self.target_offsets:
+            offsets = np.asarray(self.target_offsets, dtype=np.float64)
+            if offsets.shape != (P, 3):
+                raise ValueError(f"task {self.name!r}: target_offsets has shape "
+                                 f"{offsets.shape}, want ({P}, 3) for its {P} ee points")
+        else:
+            axis = np.asarray(self.hole_axis, dtype=np.float64)
+            fractions = np.linspace(0.0, 1.0, P) if P > 1 else np.zeros(1)
+            offsets = self.peg_length * fractions[:, None] * axis[None, :]
+        points = bottom[None, :] + offsets
         parts = [points.ravel()]
         if self.ee_velocities:
             parts.append(np.zeros(3 * P))
@@ -172,14 +188,17 @@ class Task:
         """Reference (numpy) evaluation of the per-step cost c(x_t, u_t) (x is needed
         only by tasks with a state cost)."""
         c = self.cost
-        if c.penalty != "l12":
+        if c.penalty not in ("l12", "log"):
             raise ValueError(f"unknown penalty {c.penalty!r}")
         u = np.asarray(u, dtype=np.float64)
         total = 0.5 * c.wu * float(u @ u)
         if c.wp > 0:
             d = self.ee_weights() * (np.asarray(ee) - self.target(condition))
             d2 = float(d @ d)
-            total += c.wp * (0.5 * c.l2 * d2 + c.l1 * np.sqrt(c.alpha + d2))
+            if c.penalty == "l12":
+                total += c.wp * (0.5 * c.l2 * d2 + c.l1 * np.sqrt(c.alpha + d2))
+            else:
+                total += c.wp * (c.l2 * d2 + c.log * np.log(c.alpha + d2))
         if c.state_weights:
             if x is None:
                 raise ValueError(f"task {self.name!r} has a state cost: pass x")
@@ -362,6 +381,65 @@ def arm7_peg() -> Task:
     )
 
 
+# arm7_cube: the shape-sorting cube (the paper's visuomotor task): its position varies
+# over a 16 x 10 cm region of the table, nine training positions on a 3 x 3 grid.
+CUBE_CENTER = (0.6, 0.0, -0.7)  # the hole bottom at the region's centre
+CUBE_REGION = (0.16, 0.10)  # x by y
+CUBE_BLOCK_LENGTH = 0.12
+# Block vertical over the region's centre, its bottom 0.14 above the cube's top.
+CUBE_INIT_QPOS = (0.0, -0.1107, 0.0, 1.3565, 0.0, 0.3253, 0.0)
+# The block's tip, top centre and top corner once inserted (the corner fixes its roll).
+CUBE_TARGET_OFFSETS = ((0.0, 0.0, 0.0), (0.0, 0.0, CUBE_BLOCK_LENGTH),
+                       (0.02, 0.02, CUBE_BLOCK_LENGTH))
+
+
+def _cube_positions(fractions_x, fractions_y):
+    """Cube hole bottoms at fractions (-1..1) of the region's half sizes."""
+    cx, cy, cz = CUBE_CENTER
+    hx, hy = CUBE_REGION[0] / 2, CUBE_REGION[1] / 2
+    return [(cx + fx * hx, cy + fy * hy, cz) for fx in fractions_x for fy in fractions_y]
+
+
+def arm7_cube() -> Task:
+    def cond(pos, scene="plain"):
+        return Condition(hole_pos=pos, init_qpos=CUBE_INIT_QPOS, scene=scene)
+
+    train = _cube_positions((-1.0, 0.0, 1.0), (-1.0, 0.0, 1.0))
+    new = _cube_positions((-0.5, 0.5), (-0.5, 0.5))
+    distractor_positions = (train[0], train[4], train[8])  # two corners and the centre
+    tests = [cond(p) for p in new] + [cond(p, scene) for scene in ("clutter", "colours",
+                                                                     "lighting")
+                                      for p in distractor_positions]
+    return Task(
+        name="arm7_cube",
+        model_file="arm7_cube.xml",
+        horizon=100,
+        dt=0.05,
+        substeps=10,
+        nq=7,
+        nu=7,
+        conditions=tuple(cond(p) for p in train),
+        test_conditions=tuple(tests),
+        ee_sites=("peg_tip", "peg_base", "peg_side"),
+        ee_velocities=True,
+        ee_in_state=True,
+        gravcomp_bodies=("shoulder", "upper_arm", "forearm", "hand"),
+        peg_length=CUBE_BLOCK_LENGTH,
+        target_offsets=CUBE_TARGET_OFFSETS,
+        success_threshold=0.02,  # the block's bottom within 2 cm of the hole's (6 cm deep)
+        # The paper's: wl2 d^2 + wlog log(d^2 + alpha) + wu |u|^2, wl2 1e-3, wlog 1,
+        # wu 1e-2 (our action term is 1/2 wu |u|^2, hence 2e-2).
+        cost=CostParams(wu=2e-2, wp=1.0, alpha=1e-5, l2=1e-3, log=1.0, penalty="log"),
+        description=(
+            "Shape-sorting cube: the 7-DoF arm inserts a square block (4 cm, 12 cm long) into"
+            " the 6 cm hole of a cube placed over a 16 x 10 cm region; x = [qpos 7, qvel 7,"
+            " 3 block points 9, their velocities 9] (32-D), dU 7, T 100 at 20 Hz; 9"
+            " training positions (3 x 3 grid), tests: 4 new positions and 3 training"
+            " positions in each distractor scene (clutter, colours, lighting)."
+        ),
+    )
+
+
 # swimmer: state [x, y, heading, joint1, joint2, their velocities]; cost on v_x.
 SWIMMER_TARGET_SPEED = 2.0
 SWIMMER_GOAL_DISTANCE = 2.0  # the paper's bar: at least 2 m in the 20 s
@@ -460,5 +538,5 @@ def walker() -> Task:
     )
 
 
-TASKS = {"peg2d": peg2d, "peg3d": peg3d, "arm7_peg": arm7_peg, "swimmer": swimmer,
-         "walker": walker}
+TASKS = {"peg2d": peg2d, "peg3d": peg3d, "arm7_peg": arm7_peg, "arm7_cube": arm7_cube,
+         "swimmer": swimmer, "walker": walker}

@@ -1,0 +1,150 @@
+"""The shape-sorting cube task (arm7_cube): the region and conditions of the paper, its
+cost, a block that fits the hole, camera images that are deterministic, and distractor
+scenes that change the images but not the physics or the policy's state."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from visuomotor import envs
+from visuomotor.algorithms.trajectory_only import task_cost
+from visuomotor.envs import rollout
+from visuomotor.envs.scenes import SCENES
+
+SIZE = (48, 48)
+
+
+@pytest.fixture(scope="module")
+def task():
+    return envs.make("arm7_cube")
+
+
+@pytest.fixture(scope="module")
+def agents(task):
+    train = task.make_agent(image_size=SIZE)
+    test = task.test_split().make_agent(image_size=SIZE)
+    yield train, test
+    train.close()
+    test.close()
+
+
+def test_sizes_and_the_nine_training_positions_over_16_by_10_cm(task):
+    assert (task.dX, task.dU, task.dE, task.T, task.dt) == (32, 7, 18, 100, 0.05)
+    holes = np.array([c.hole_pos for c in task.conditions])
+    assert len(holes) == 9 and len({tuple(h) for h in holes}) == 9
+    span = holes.max(axis=0) - holes.min(axis=0)
+    np.testing.assert_allclose(span, [0.16, 0.10, 0.0], atol=1e-12)
+    assert len(np.unique(holes[:, 0])) == 3 and len(np.unique(holes[:, 1])) == 3  # 3 x 3
+    new = [c for c in task.test_conditions if c.scene == "plain"]
+    new_holes = np.array([c.hole_pos for c in new])
+    assert len(new) == 4
+    assert all(np.linalg.norm(holes - h, axis=1).min() > 0.02 for h in new_holes)
+    assert np.all((new_holes >= holes.min(axis=0)) & (new_holes <= holes.max(axis=0)))
+    scenes = [c.scene for c in task.test_conditions if c.scene != "plain"]
+    assert sorted(set(scenes)) == sorted(set(SCENES) - {"plain"}) and len(scenes) == 9
+    for c in task.test_conditions:
+        if c.scene != "plain":
+            assert c.hole_pos in {tuple(h) for h in holes}  # distractors at training spots
+
+
+def test_the_cost_is_the_papers_l2_plus_log(task):
+    c = task.cost
+    assert (c.penalty, c.l2, c.log, c.wu) == ("log", 1e-3, 1.0, 2e-2)
+    rng = np.random.default_rng(0)
+    ee = task.target(3) + 0.05 * rng.normal(size=task.dE)
+    u = rng.normal(size=task.dU)
+    d = task.ee_weights() * (ee - task.target(3))
+    expected = 1e-3 * d @ d + np.log(1e-5 + d @ d) + 1e-2 * u @ u
+    assert task.step_cost(ee, u, 3) == pytest.approx(expected, rel=1e-12)
+    # The JAX cost the trajectory optimiser differentiates agrees with the reference.
+    from visuomotor.costs import CostInputs
+
+    jac = np.zeros((task.dE, task.dX))
+    inputs = CostInputs(x=jnp.zeros((1, task.dX)), u=jnp.asarray(u)[None],
+                        ee=jnp.asarray(ee)[None], ee_jac=jnp.asarray(jac)[None])
+    value = float(task_cost(task, 3).value(inputs)[0])
+    assert value == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_block_fits_the_hole_at_the_target(task, agents):
+    """Inverse kinematics to the target points of a training and a new position: the
+    points reach their targets, nothing touches, and the task counts it a success."""
+    agent = agents[0]
+    for split_agent, c in ((agent, 0), (agents[1], 1)):
+        split = split_agent.task
+        target = split.target(c)[:9]
+        split_agent.reset(c)
+        q0 = np.asarray(split.conditions[c].init_qpos)
+
+        def residual(q, split_agent=split_agent, target=target):
+            return split_agent.set_state(q, np.zeros(7)).ee[:9] - target
+
+        q = least_squares(residual, q0).x
+        obs = split_agent.set_state(q, np.zeros(7))
+        np.testing.assert_allclose(obs.ee[:9], target, atol=2e-4)
+        assert split_agent.data.ncon == 0  # 1 cm clearance on each side
+        assert split.success(obs) and split.distance(obs) < 1e-3
+
+
+def test_the_policy_state_is_the_same_at_every_cube_position(task, agents):
+    """The controllers' state has the arm and the block, never the cube: every start
+    looks the same to a full-state policy, so only the image can tell where to go."""
+    train, test = agents
+    starts = [train.reset(c) for c in range(task.num_conditions)]
+    starts += [test.reset(c) for c in range(len(task.test_conditions))]
+    for obs in starts[1:]:
+        np.testing.assert_array_equal(obs.x, starts[0].x)
+    assert np.abs(starts[0].image.astype(int) - starts[2].image.astype(int)).mean() > 0.5
+
+
+def test_images_are_deterministic_for_a_fixed_state(task, agents):
+    train = agents[0]
+    q = np.asarray(task.conditions[0].init_qpos) + 0.1
+    train.reset(4)
+    first = train.set_state(q, np.zeros(7)).image
+    train.set_state(q + 0.3, np.zeros(7))  # render something else in between
+    again = train.set_state(q, np.zeros(7)).image
+    np.testing.assert_array_equal(first, again)
+    other = task.make_agent(image_size=SIZE)  # and in a fresh simulator
+    other.reset(4)
+    np.testing.assert_array_equal(other.set_state(q, np.zeros(7)).image, first)
+    other.close()
+
+
+def test_distractor_scenes_change_the_images_not_the_physics(task, agents):
+    train, test = agents
+    plain_index = 0
+    spot = task.conditions[plain_index].hole_pos
+    torques = np.random.default_rng(0).normal(size=(6, task.dU))
+    plain = rollout(train, lambda t, o: torques[t], plain_index, horizon=6)
+    seen = {"plain": plain.images[0]}
+    for c, cond in enumerate(test.task.conditions):
+        if cond.scene == "plain" or cond.hole_pos != spot:
+            continue
+        r = rollout(test, lambda t, o: torques[t], c, horizon=6)
+        np.testing.assert_array_equal(r.X, plain.X)
+        diff = np.abs(r.images[0].astype(int) - plain.images[0].astype(int)).mean()
+        assert diff > 2.0, cond.scene
+        seen[cond.scene] = r.images[0]
+    assert sorted(seen) == sorted(SCENES)
+    # The plain scene comes back after a distractor one (scenes restore the model).
+    again = rollout(train, lambda t, o: torques[t], plain_index, horizon=1)
+    np.testing.assert_array_equal(again.images[0], plain.images[0])
+
+
+def test_an_unknown_scene_is_refused(task):
+    bad = task.replace(conditions=(task.conditions[0].__class__(
+        init_qpos=task.conditions[0].init_qpos, scene="foggy"),))
+    agent = bad.make_agent()
+    with pytest.raises(ValueError, match="scene 'foggy': choose one of plain, clutter"):
+        agent.reset(0)
+    agent.close()
+    assert mujoco.mj_name2id(agent.model, mujoco.mjtObj.mjOBJ_GEOM, "clutter_mug") >= 0
