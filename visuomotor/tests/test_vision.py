@@ -97,7 +97,7 @@ def test_every_head_maps_observations_to_actions_with_gradients_end_to_end(head)
 def test_bad_sizes_are_refused_with_the_fix():
     with pytest.raises(ValueError, match="head 'softmax'"):
         VisionTrunk(SIZE, head="softmax", rngs=nnx.Rngs(0))
-    with pytest.raises(ValueError, match="at least 19 pixels"):
+    with pytest.raises(ValueError, match="at least 25 pixels"):
         VisionTrunk(16, rngs=nnx.Rngs(0))
     with pytest.raises(ValueError, match=r"configuration of 4 and a 32x32 RGB image make 3076"):
         split_observation(np.zeros((2, 100)), 4, SIZE)

@@ -91,6 +91,31 @@ def build_parser() -> argparse.ArgumentParser:
                       help="JSON file to write (default: runs/ilqg_<task>.json)")
     ilqg.add_argument("--quiet", action="store_true", help="no per-iteration log")
     ilqg.set_defaults(run=_ilqg)
+
+    pose = verbs.add_parser(
+        "pretrain-pose", help="pose pretraining of the vision layers; compare the heads",
+        description="Render images of a visual task's target in random poses (the arm "
+        "perturbed around its start), train the vision layers with each head to predict "
+        "the target's 3-D points, and report the held-out error in cm (the paper's "
+        "Table 3). Writes results.json, pose_errors.png and each head's parameters.",
+        epilog="example:\n  visuomotor pretrain-pose arm7_cube --images 1000 --image-size 64\n"
+        "  visuomotor pretrain-pose arm7_cube --heads spatial_softmax --steps 500",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    pose.add_argument("task", help="a task with a camera and a moving target, e.g. arm7_cube")
+    pose.add_argument("--images", type=int, default=1000,
+                      help="images rendered, a fifth of them held out (default: 1000)")
+    pose.add_argument("--image-size", type=int, default=64,
+                      help="image side in pixels (default: 64; the paper: 240)")
+    pose.add_argument("--steps", type=int, default=2000,
+                      help="Adam steps per head, batches of 25 (default: 2000)")
+    pose.add_argument("--heads", default="all",
+                      help="comma-separated heads, or all (default: all of "
+                      "spatial_softmax, softmax_fc, fc, maxpool_fc)")
+    pose.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    pose.add_argument("--output", "-o", type=Path,
+                      help="folder to write (default: runs/pose_<task>)")
+    pose.add_argument("--quiet", action="store_true", help="no progress bars")
+    pose.set_defaults(run=_pretrain_pose)
     return parser
 
 
@@ -200,3 +225,74 @@ def _ilqg(args: argparse.Namespace) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _pretrain_pose(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import time
+
+    import numpy as np
+    from tqdm import tqdm
+
+    from visuomotor import envs
+    from visuomotor import pose_pretraining as pp
+    from visuomotor.policy.vision import HEADS, parameter_count
+    from visuomotor.viz import plot_pose_errors
+
+    heads = list(HEADS) if args.heads == "all" else [h.strip() for h in args.heads.split(",")]
+    unknown = [h for h in heads if h not in HEADS]
+    problems = []
+    if unknown:
+        problems.append(f"--heads: unknown {', '.join(unknown)}; choose from "
+                        f"{', '.join(HEADS)} or all")
+    if args.task not in envs.names():
+        problems.append(f"task {args.task!r}: choose one of {', '.join(envs.names())}")
+    if args.images < 10:
+        problems.append("--images must be at least 10 (a fifth is held out)")
+    if args.steps < 1:
+        problems.append("--steps must be at least 1")
+    if args.image_size < 25:
+        problems.append("--image-size must be at least 25 (the convolutions need it)")
+    if problems:
+        for p in problems:
+            print(f"visuomotor: error: {p}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    task = envs.make(args.task)
+    if task.hole_body is None:
+        print(f"visuomotor: error: task {args.task!r} has no target that moves (pick a "
+              "task whose conditions place a target, e.g. arm7_cube)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = args.output or Path("runs") / f"pose_{args.task}"
+    out.mkdir(parents=True, exist_ok=True)
+
+    with tqdm(total=args.images, desc="rendering", unit="image", disable=args.quiet) as bar:
+        data = pp.collect(task, args.images, args.image_size, seed=args.seed,
+                          progress=lambda i: bar.update())
+    train_data, test_data = data.split(0.2)
+    guess = np.linalg.norm((test_data.poses - train_data.poses.mean(axis=0))
+                           .reshape(len(test_data), -1, 3), axis=-1).mean()
+    results = {"task": args.task, "images": args.images, "image_size": args.image_size,
+               "steps": args.steps, "seed": args.seed, "test_images": len(test_data),
+               "mean_guess_cm": 100 * float(guess), "heads": {}}
+    for head in heads:
+        start = time.perf_counter()
+        with tqdm(total=args.steps, desc=head, unit="step", disable=args.quiet) as bar:
+            model = pp.train(train_data, head, pp.PoseTrainingSettings(steps=args.steps,
+                                                                        seed=args.seed),
+                             progress=lambda i, loss: bar.update())
+        test_err, train_err = pp.point_errors(model, test_data), pp.point_errors(model,
+                                                                                train_data)
+        model.save(out / f"pose_{head}.npz")
+        results["heads"][head] = {
+            "test_cm_mean": 100 * float(test_err.mean()),
+            "test_cm_std": 100 * float(test_err.std()),
+            "train_cm_mean": 100 * float(train_err.mean()),
+            "parameters": parameter_count(model.regressor),
+            "seconds": time.perf_counter() - start}
+        print(f"{head:16s} test {100 * test_err.mean():.2f} +- {100 * test_err.std():.2f} cm"
+              f"  (train {100 * train_err.mean():.2f} cm)", flush=True)
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    plot_pose_errors(results, out / "pose_errors.png")
+    print(f"{out}: results.json, pose_errors.png; guessing the mean pose: "
+          f"{results['mean_guess_cm']:.2f} cm")
+    return EXIT_OK

@@ -1,4 +1,4 @@
-"""Plots: learning curves (distance to target vs samples), overlays of runs."""
+"""Plots: learning curves (distance to target vs samples), overlays of runs, pose errors."""
 
 from __future__ import annotations
 
@@ -80,6 +80,26 @@ def _decorate(ax, success_threshold, title):
     ax.set_title(title)
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
+
+
+def plot_pose_errors(results: dict[str, Any], path: str | Path) -> None:
+    """Held-out pose error of each head (bars: mean, whiskers: one standard deviation),
+    with guessing the mean pose as a dashed line (`visuomotor pretrain-pose` results)."""
+    plt = _pyplot()
+    heads = list(results["heads"])
+    means = [results["heads"][h]["test_cm_mean"] for h in heads]
+    stds = [results["heads"][h]["test_cm_std"] for h in heads]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.bar(range(len(heads)), means, yerr=stds, capsize=4, color="tab:blue", alpha=0.8)
+    ax.axhline(results["mean_guess_cm"], color="k", ls="--", lw=1, label="mean pose")
+    ax.set_xticks(range(len(heads)), [h.replace("_", " ") for h in heads])
+    ax.set_ylabel("held-out error of the target's points (cm)")
+    ax.set_title(f"pose regression, {results['task']}, {results['images']} images of "
+                 f"{results['image_size']} px", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def save_gif(frames: list[np.ndarray], path: str | Path, fps: int = 20) -> None:

@@ -86,7 +86,7 @@ class VisionTrunk(nnx.Module):
             raise ValueError(f"head {head!r}: choose one of {', '.join(HEADS)}")
         side = conv_output_size(image_size)
         if side < 2:
-            raise ValueError(f"image_size {image_size}: the convolutions need at least 19 "
+            raise ValueError(f"image_size {image_size}: the convolutions need at least 25 "
                              "pixels a side")
         f1, f2, f3 = filters
         conv = dict(padding="VALID", param_dtype=jnp.float32, dtype=jnp.float32, rngs=rngs)

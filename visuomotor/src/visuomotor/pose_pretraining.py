@@ -1,0 +1,169 @@
+"""Pose pretraining of the vision layers (Section 5.2 of the paper, the first phase of
+training a visuomotor policy): camera images of the target in random poses, labelled
+with the target's 3-D points, and a `PoseRegressor` (the vision trunk with a linear
+read-out) trained to predict them. The same data compares the four heads of Section 6.3
+(the paper's Table 3: spatial softmax with feature points best).
+
+The target's points are the task's target end-effector points (where the held object's
+points go: for the cube, the hole's bottom, and above it the block's top and corner), so
+the pretrained layers learn features that locate what the controllers aim at. The arm is
+put in a random configuration around its start in every image, so the network has to
+ignore it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import nnx
+
+from visuomotor.envs import Condition, Task
+from visuomotor.policy.vision import PoseRegressor
+
+
+@dataclass(frozen=True)
+class PoseData:
+    """images (n, S, S, 3) uint8; poses (n, 3P) the target's points in metres."""
+
+    images: np.ndarray
+    poses: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def split(self, test_fraction: float) -> tuple[PoseData, PoseData]:
+        """(train, test): the last `test_fraction` of the images held out."""
+        n_test = round(len(self) * test_fraction)
+        if not 0 < n_test < len(self):
+            raise ValueError(f"test_fraction {test_fraction} of {len(self)} images leaves "
+                             "no training or no test images")
+        cut = len(self) - n_test
+        return (PoseData(self.images[:cut], self.poses[:cut]),
+                PoseData(self.images[cut:], self.poses[cut:]))
+
+
+def random_target_conditions(task: Task, n: int, seed: int = 0,
+                             arm_noise: float = 0.15) -> list[Condition]:
+    """`n` conditions with the target uniform over the box its training positions span
+    and the arm at its start plus uniform noise of +-`arm_noise` rad per joint."""
+    rng = np.random.default_rng(seed)
+    holes = np.array([c.hole_pos for c in task.conditions])
+    low, high = holes.min(axis=0), holes.max(axis=0)
+    start = np.asarray(task.conditions[0].init_qpos)
+    return [dataclasses.replace(task.conditions[0], hole_pos=tuple(rng.uniform(low, high)),
+                                init_qpos=tuple(start + rng.uniform(-arm_noise, arm_noise,
+                                                                    start.shape)))
+            for _ in range(n)]
+
+
+def collect(task: Task, n: int, image_size: int, seed: int = 0, arm_noise: float = 0.15,
+            progress: Callable[[int], None] | None = None) -> PoseData:
+    """`n` rendered images of random target poses (`random_target_conditions`) and the
+    target's points in each; `progress(i)` after each image."""
+    conditions = random_target_conditions(task, n, seed, arm_noise)
+    sampler = task.replace(conditions=tuple(conditions), test_conditions=())
+    agent = sampler.make_agent(image_size=(image_size, image_size))
+    images = np.empty((n, image_size, image_size, 3), np.uint8)
+    poses = np.empty((n, 3 * task.num_points))
+    try:
+        for i in range(n):
+            images[i] = agent.reset(i).image
+            poses[i] = sampler.target(i)[:3 * task.num_points]
+            if progress is not None:
+                progress(i)
+    finally:
+        agent.close()
+    return PoseData(images, poses)
+
+
+@dataclass(frozen=True)
+class PoseTrainingSettings:
+    steps: int = 2000
+    batch_size: int = 25
+    learning_rate: float = 1e-3
+    seed: int = 0
+
+
+@dataclass
+class PoseModel:
+    """A trained regressor and the pose standardisation it was trained with."""
+
+    regressor: PoseRegressor
+    pose_mean: np.ndarray
+    pose_scale: np.ndarray
+    losses: np.ndarray
+
+    def save(self, path) -> None:
+        """The regressor's parameters and the pose standardisation, as `.npz`."""
+        flat = nnx.traversals.flatten_mapping(nnx.to_pure_dict(nnx.state(self.regressor)))
+        arrays = {"/".join(map(str, k)): np.asarray(v) for k, v in flat.items()}
+        np.savez(path, **arrays, __pose_mean__=self.pose_mean, __pose_scale__=self.pose_scale)
+
+    def predict(self, images: np.ndarray, batch: int = 100) -> np.ndarray:
+        """Predicted points (n, 3P) in metres."""
+        graphdef, state = nnx.split(self.regressor)
+        out = [np.asarray(_apply(graphdef)(state, jnp.asarray(images[i:i + batch])))
+               for i in range(0, len(images), batch)]
+        return np.concatenate(out) * self.pose_scale + self.pose_mean
+
+
+@functools.cache
+def _apply(graphdef):
+    return jax.jit(lambda state, images: nnx.merge(graphdef, state)(images))
+
+
+def train(data: PoseData, head: str = "spatial_softmax",
+          settings: PoseTrainingSettings | None = None,
+          filters: tuple[int, int, int] = (64, 32, 32),
+          progress: Callable[[int, float], None] | None = None) -> PoseModel:
+    """Fit a `PoseRegressor` with `head` to the standardised poses (mean squared error,
+    Adam on mini-batches); `progress(step, loss)` after each step.
+
+    One jitted step per batch, not one compiled scan as for the small policies: with
+    convolutions a step takes far longer than its dispatch, and XLA's CPU scan of them
+    was several times slower than the loop."""
+    s = settings or PoseTrainingSettings()
+    size = data.images.shape[1]
+    mean, scale = data.poses.mean(axis=0), data.poses.std(axis=0) + 1e-9
+    targets = np.asarray((data.poses - mean) / scale, np.float32)
+    model = PoseRegressor(size, data.poses.shape[1], head=head, filters=filters,
+                          rngs=nnx.Rngs(s.seed))
+    graphdef, params, rest = nnx.split(model, nnx.Param, ...)
+    optimizer = optax.adam(s.learning_rate)
+    opt_state = optimizer.init(params)
+
+    @jax.jit
+    def step(params, opt_state, images, targets):
+        def loss(params):
+            predicted = nnx.merge(graphdef, params, rest)(images)
+            return jnp.mean((predicted - targets) ** 2)
+
+        value, grads = jax.value_and_grad(loss)(params)
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state, value
+
+    rng = np.random.default_rng(s.seed)
+    batch = min(s.batch_size, len(data))
+    losses = np.empty(s.steps)
+    for i in range(s.steps):
+        idx = rng.choice(len(data), batch, replace=False)
+        params, opt_state, value = step(params, opt_state, data.images[idx], targets[idx])
+        losses[i] = float(value)
+        if progress is not None:
+            progress(i, losses[i])
+    nnx.update(model, params)
+    return PoseModel(model, mean, scale, losses)
+
+
+def point_errors(model: PoseModel, data: PoseData) -> np.ndarray:
+    """Per image, the mean over the target's points of the Euclidean error (metres)."""
+    predicted = model.predict(data.images).reshape(len(data), -1, 3)
+    truth = data.poses.reshape(len(data), -1, 3)
+    return np.linalg.norm(predicted - truth, axis=-1).mean(axis=-1)

@@ -1,0 +1,87 @@
+"""Pose pretraining: images of random target poses labelled with the target's points,
+a regressor that learns them, and the `visuomotor pretrain-pose` command."""
+
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from visuomotor import envs
+from visuomotor import pose_pretraining as pp
+from visuomotor.cli import main
+
+SIZE = 32
+
+
+@pytest.fixture(scope="module")
+def task():
+    return envs.make("arm7_cube")
+
+
+@pytest.fixture(scope="module")
+def data(task):
+    return pp.collect(task, 60, SIZE, seed=0)
+
+
+def test_random_poses_cover_the_region_and_perturb_the_arm(task):
+    conditions = pp.random_target_conditions(task, 200, seed=1, arm_noise=0.1)
+    holes = np.array([c.hole_pos for c in conditions])
+    train = np.array([c.hole_pos for c in task.conditions])
+    assert np.all(holes >= train.min(axis=0) - 1e-12) and np.all(holes <= train.max(axis=0))
+    assert np.all(holes[:, :2].std(axis=0) > 0.2 * (train.max(axis=0) - train.min(axis=0))[:2])
+    arms = np.array([c.init_qpos for c in conditions]) - np.asarray(task.conditions[0].init_qpos)
+    assert 0.05 < np.abs(arms).max() <= 0.1
+
+
+def test_images_are_labelled_with_the_targets_points_and_reproducible(task, data):
+    assert data.images.shape == (60, SIZE, SIZE, 3) and data.images.dtype == np.uint8
+    assert data.poses.shape == (60, 9)
+    conditions = pp.random_target_conditions(task, 60, seed=0)
+    np.testing.assert_allclose(data.poses[:, :3], [c.hole_pos for c in conditions])
+    again = pp.collect(task, 5, SIZE, seed=0)
+    np.testing.assert_array_equal(again.images, data.images[:5])
+    assert len({im.tobytes() for im in data.images}) == 60
+    train, test = data.split(0.2)
+    assert (len(train), len(test)) == (48, 12)
+    with pytest.raises(ValueError, match="no training or no test images"):
+        data.split(0.0)
+
+
+def test_regression_beats_guessing_the_mean_pose(data):
+    train, test = data.split(0.2)
+    model = pp.train(train, "spatial_softmax", pp.PoseTrainingSettings(steps=150))
+    guess = np.linalg.norm((test.poses - train.poses.mean(axis=0)).reshape(-1, 3, 3),
+                           axis=-1).mean()
+    assert pp.point_errors(model, test).mean() < 0.6 * guess
+    assert model.losses[-20:].mean() < 0.5 * model.losses[:5].mean()
+
+
+def test_the_command_writes_results_plot_and_parameters(tmp_path, capsys):
+    out = tmp_path / "pose"
+    code = main(["pretrain-pose", "arm7_cube", "--images", "20", "--image-size", "26",
+                 "--steps", "3", "--heads", "spatial_softmax,maxpool_fc", "-o", str(out),
+                 "--quiet"])
+    assert code == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["heads"]) == {"spatial_softmax", "maxpool_fc"}
+    assert results["test_images"] == 4 and results["mean_guess_cm"] > 0
+    for head in results["heads"]:
+        assert (out / f"pose_{head}.npz").stat().st_size > 1000
+        assert results["heads"][head]["test_cm_mean"] > 0
+    assert (out / "pose_errors.png").stat().st_size > 1000
+    assert "spatial_softmax" in capsys.readouterr().out
+
+
+def test_the_command_refuses_bad_options_with_the_fix(tmp_path, capsys):
+    assert main(["pretrain-pose", "arm7_cube", "--heads", "softmax", "-o", str(tmp_path)]) == 2
+    assert "unknown softmax; choose from spatial_softmax" in capsys.readouterr().err
+    assert main(["pretrain-pose", "swimmer", "-o", str(tmp_path)]) == 2
+    assert "no target that moves" in capsys.readouterr().err
+    assert main(["pretrain-pose", "nope", "--image-size", "8", "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "task 'nope'" in err and "--image-size must be at least 25" in err
