@@ -71,6 +71,12 @@ class GPSConfig:
     #: The network: hidden layer sizes and their activation (relu, softplus, tanh).
     hidden: list[int] = field(default_factory=lambda: [40, 40])
     activation: str = "relu"
+    #: "mlp": on the full state; "visuomotor": the spatial-softmax CNN on the robot's
+    #: configuration and a camera image of image_size^2 pixels (ReLU; `hidden` its
+    #: fully connected layers), with one of the heads of Section 6.3.
+    network: str = "mlp"
+    image_size: int = 64
+    head: str = "spatial_softmax"
     #: The policy step (the authors' defaults).
     train_steps: int = 3000
     batch_size: int = 25

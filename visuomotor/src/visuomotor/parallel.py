@@ -31,8 +31,8 @@ os.environ.setdefault("RAY_ENABLE_UV_RUN_RUNTIME_ENV", "0")
 class _RolloutWorker:
     """A Ray actor holding one agent (its simulator) of the task."""
 
-    def __init__(self, task: Task) -> None:
-        self.agent = task.make_agent()
+    def __init__(self, task: Task, image_size: tuple[int, int] | None = None) -> None:
+        self.agent = task.make_agent(image_size=image_size)
 
     def rollouts(self, condition: int, gains: tuple[np.ndarray, np.ndarray, np.ndarray],
                  noises: list[np.ndarray]) -> SampleBatch:
@@ -49,7 +49,8 @@ class _RolloutWorker:
 class RaySampler:
     """`workers` Ray actors, each with a simulator of `task`; `sample` as `SerialSampler`."""
 
-    def __init__(self, task: Task, workers: int, address: str | None = None) -> None:
+    def __init__(self, task: Task, workers: int, address: str | None = None,
+                 image_size: tuple[int, int] | None = None) -> None:
         import ray
 
         if workers < 1:
@@ -62,7 +63,7 @@ class RaySampler:
             else:
                 ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
         actor = ray.remote(num_cpus=1)(_RolloutWorker)
-        self._actors = [actor.remote(task) for _ in range(workers)]
+        self._actors = [actor.remote(task, image_size) for _ in range(workers)]
         self.workers = workers
 
     def sample(self, condition: int, controller: LinearGaussianController, n: int,
@@ -77,9 +78,7 @@ class RaySampler:
         chunks = [chunk for chunk in np.array_split(np.arange(n), self.workers) if len(chunk)]
         futures = [actor.rollouts.remote(condition, gains, [noises[i] for i in chunk])
                    for actor, chunk in zip(self._actors, chunks, strict=False)]
-        parts = ray.get(futures)
-        return SampleBatch(*(np.concatenate([getattr(p, f) for p in parts])
-                             for f in ("x", "u", "ee", "ee_jac")))
+        return SampleBatch.concatenate(ray.get(futures))
 
     def close(self) -> None:
         """Stop the actors (and Ray, if this sampler started it)."""

@@ -19,12 +19,17 @@ from visuomotor.envs import Agent, Rollout, rollout
 @dataclass(frozen=True)
 class SampleBatch:
     """N trajectories of one condition. Shapes: x (N, T, dX), u (N, T, dU), ee (N, T, dE)
-    end-effector points, ee_jac (N, T, dE, dX)."""
+    end-effector points, ee_jac (N, T, dE, dX); images (N, T, H, W, 3) uint8 when the
+    agent renders (visuomotor policies), else None."""
 
     x: np.ndarray
     u: np.ndarray
     ee: np.ndarray
     ee_jac: np.ndarray
+    images: np.ndarray | None = None
+
+    #: The per-sample arrays, in order (`concatenate`).
+    FIELDS = ("x", "u", "ee", "ee_jac", "images")
 
     @property
     def num_samples(self) -> int:
@@ -32,8 +37,17 @@ class SampleBatch:
 
     @classmethod
     def from_rollouts(cls, rollouts: list[Rollout]) -> SampleBatch:
+        images = None
+        if all(r.images is not None for r in rollouts):
+            images = np.stack([r.images for r in rollouts])
         return cls(*(np.stack([getattr(r, f) for r in rollouts])
-                     for f in ("X", "U", "EE", "EE_JAC")))
+                     for f in ("X", "U", "EE", "EE_JAC")), images=images)
+
+    @classmethod
+    def concatenate(cls, parts: list[SampleBatch]) -> SampleBatch:
+        """One batch of the samples of `parts`, in order."""
+        return cls(**{f: None if getattr(parts[0], f) is None else
+                      np.concatenate([getattr(p, f) for p in parts]) for f in cls.FIELDS})
 
 
 def controller_policy(controller: LinearGaussianController, noise: np.ndarray):

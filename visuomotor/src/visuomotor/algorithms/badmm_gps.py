@@ -17,7 +17,9 @@ One iteration, on top of the controller-only learner's sampling and fitting:
    condition and on every held-out (test) condition of the task.
 
 The network sees the full state (observation = x), as in the paper's simulated
-experiments.
+experiments, or with `[gps] network = "visuomotor"` the robot's configuration and a
+camera image (`gps.PolicyInputs`): then the agents render every step, and the network
+is trained on and linearised at the samples' observations.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from visuomotor.algorithms.trajectory_only import (
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import Observation, Task, rollout
 from visuomotor.policy import (
+    HEADS,
     GaussianPolicy,
     TrainingSettings,
     covariance_from_precisions,
@@ -88,21 +91,44 @@ class BADMMGPS(TrajectoryOptimization):
             raise ValueError(f"gps.policy_prior must be 'gmm' or 'none', not {g.policy_prior!r}")
         if g.inner_iterations < 1:
             raise ValueError(f"gps.inner_iterations = {g.inner_iterations}: use 1 or more")
+        self.inputs = (gps.PolicyInputs(config_dim=2 * task.nq, image_size=g.image_size)
+                       if g.network == "visuomotor" else gps.PolicyInputs())
         self.training = TrainingSettings(steps=g.train_steps, batch_size=g.batch_size,
                                          learning_rate=g.learning_rate,
                                          weight_decay=g.weight_decay, seed=config.seed)
         # The held-out conditions, on which only the network is ever run.
         self.test_task = task.test_split() if task.test_conditions else None
-        self.test_agent = self.test_task.make_agent() if self.test_task else None
+        self.test_agent = (self.test_task.make_agent(image_size=self.image_size())
+                           if self.test_task else None)
         #: This iteration's linearisations of the network: (condition, policy steps) ->
         #: (the states x it is around, the linear-Gaussian controller); see `_linearize`.
         self._linearizations: dict[tuple[int, int], tuple[jax.Array, Any]] = {}
+        #: This iteration's network observations of each condition's samples (N, T, dO).
+        self._observations: dict[int, jax.Array] = {}
+
+    def image_size(self) -> tuple[int, int] | None:
+        g = self.config.gps
+        if g.network not in ("mlp", "visuomotor"):
+            raise ValueError(f"gps.network must be 'mlp' or 'visuomotor', not {g.network!r}")
+        if g.network == "mlp":
+            return None
+        if g.head not in HEADS:
+            raise ValueError(f"gps.head {g.head!r}: choose one of {', '.join(HEADS)}")
+        if g.image_size < 25:
+            raise ValueError(f"gps.image_size = {g.image_size}: the convolutions need at "
+                             "least 25 pixels a side")
+        return (g.image_size, g.image_size)
 
     def initial_state(self) -> GPSState:
         base = super().initial_state()
         g, d = self.config.gps, self.config.dynamics
-        policy = GaussianPolicy.mlp(self.task.dX, self.task.dU, tuple(g.hidden),
-                                    activation=g.activation, seed=self.config.seed)
+        if self.inputs.visual:
+            policy = GaussianPolicy.visuomotor(g.image_size, self.inputs.config_dim,
+                                               self.task.dU, head=g.head,
+                                               hidden=tuple(g.hidden), seed=self.config.seed)
+        else:
+            policy = GaussianPolicy.mlp(self.task.dX, self.task.dU, tuple(g.hidden),
+                                        activation=g.activation, seed=self.config.seed)
         T, dU = self.task.T, self.task.dU
         duals = [(jnp.zeros((T, dU)), jnp.full(T, g.nu_initial))
                  for _ in range(self.task.num_conditions)]
@@ -122,13 +148,16 @@ class BADMMGPS(TrajectoryOptimization):
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
         timed = stage_timer(timings)
         self._linearizations.clear()
+        self._observations.clear()
         fits, samples = [], []
         record = {k: [] for k in ("distance", "kl", "eta", "trajopt_failed")}
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
             x = jnp.asarray(batch.x)  # the one array every linearisation of c is around
+            observations = self.inputs.of_batch(batch)
+            self._observations[c] = jnp.asarray(observations)
             if state.policy_priors[c] is not None:
-                state.policy_priors[c].add(batch.x)
+                state.policy_priors[c].add(batch.x, observations)
             # The step size adapts once per iteration; BADMM's KL bound is to the
             # controller that drew these samples, in every inner iteration.
             epsilon = self._step_bound(state, c, expansion, dynamics, initial, x)
@@ -166,10 +195,10 @@ class BADMMGPS(TrajectoryOptimization):
         record["trajopt_failed"] = [r is None for r in results]
 
         t = time.perf_counter()
-        train = [self._network_alone(state.policy, self.agent, self.task, c)
+        train = [self._network_alone(state.policy, self.agent, c, self.inputs)
                  for c in range(self.task.num_conditions)]
         test = [] if self.test_task is None else [
-            self._network_alone(state.policy, self.test_agent, self.test_task, c)
+            self._network_alone(state.policy, self.test_agent, c, self.inputs)
             for c in range(self.test_task.num_conditions)]
         # (held-out observations are measured on the held-out task: its own holes)
         evaluation = {"policy_distance": [self.task.distance(o) for o in train],
@@ -237,25 +266,32 @@ class BADMMGPS(TrajectoryOptimization):
 
     def _fit_linearization(self, state: GPSState, c: int, x: jax.Array):
         policy, prior = state.policy, state.policy_priors[c]
-        mean = policy.mean(x).astype(jnp.float64)
+        graphdef, params = nnx.split(policy)
+        compiled = _compiled_mean(graphdef)  # (eager calls of a CNN cost seconds each)
+
+        def policy_mean(observations):
+            return compiled(params, observations).astype(jnp.float64)
+
+        mean = policy_mean(self._observations[c])
         niw = None
         if prior is not None:
             if prior.fitted_to != state.policy_steps:
-                prior.fit(lambda states: policy.mean(states).astype(jnp.float64),
-                          tag=state.policy_steps)
+                prior.fit(policy_mean, tag=state.policy_steps)
             niw = prior.step_priors(x, mean)
         return gps.linearize_policy(x, mean, policy.cov.get_value(), prior=niw)
 
     def _policy_step(self, state: GPSState, samples) -> tuple[float, float]:
         """Fit the network to every controller's mean at its samples' states, weighted
-        by the controller's precision; set its covariance in closed form. Returns the
-        weighted loss on all pairs before and after."""
+        by the controller's precision, the network seeing its observations of those
+        states; set its covariance in closed form. Returns the weighted loss on all pairs
+        before and after."""
         policy = state.policy
         obs, targets, precisions = [], [], []
         for cs, batch in zip(state.conditions, samples, strict=True):
             K, k = np.asarray(cs.controller.K), np.asarray(cs.controller.k)
             x = batch.x  # (N, T, dX)
-            obs.append(x.reshape(-1, x.shape[-1]))
+            o = self.inputs.of_batch(batch)  # (N, T, dO)
+            obs.append(o.reshape(-1, o.shape[-1]))
             targets.append((np.einsum("tux,ntx->ntu", K, x) + k[None]).reshape(-1, k.shape[-1]))
             precision = np.asarray(cs.controller.inv_cov)
             precisions.append(np.broadcast_to(precision[None], (x.shape[0], *precision.shape))
@@ -270,14 +306,14 @@ class BADMMGPS(TrajectoryOptimization):
         return before, float(weighted_loss(policy, *pairs))
 
     @staticmethod
-    def _network_alone(policy: GaussianPolicy, agent, task: Task,
-                       condition: int) -> Observation:
+    def _network_alone(policy: GaussianPolicy, agent, condition: int,
+                       inputs: gps.PolicyInputs) -> Observation:
         """The last observation of the network's mean action, without noise (no
-        controller involved), on `task`'s condition."""
+        controller involved), on the agent's condition."""
         graphdef, params = nnx.split(policy)
         mean = _compiled_mean(graphdef)
-        out = rollout(agent, lambda t, obs: np.asarray(mean(params, obs.x), np.float64),
-                      condition)
+        out = rollout(agent, lambda t, obs: np.asarray(
+            mean(params, inputs.of_observation(obs)), np.float64), condition)
         return Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
                            condition=condition)
 

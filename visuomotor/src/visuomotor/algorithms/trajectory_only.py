@@ -96,7 +96,8 @@ def stage_timer(timings: dict[str, float]):
 
 
 def make_sampler(config: ExperimentConfig, task: Task, agent):
-    """Serial sampling on `agent`, or Ray actors when `sampling.workers` > 0."""
+    """Serial sampling on `agent`, or Ray actors (rendering as `agent` does) when
+    `sampling.workers` > 0."""
     s = config.sampling
     if s.workers < 0:
         raise ValueError(f"sampling.workers = {s.workers}: use 0 (serial) or more")
@@ -104,7 +105,8 @@ def make_sampler(config: ExperimentConfig, task: Task, agent):
         return SerialSampler(agent)
     from visuomotor.parallel import RaySampler
 
-    return RaySampler(task, s.workers, s.ray_address or None)
+    return RaySampler(task, s.workers, s.ray_address or None,
+                      image_size=getattr(agent, "image_size", None))
 
 
 @dataclass
@@ -134,9 +136,13 @@ class TrajectoryOptimization:
     def __init__(self, config: ExperimentConfig, task: Task) -> None:
         self.config = config
         self.task = task
-        self.agent = task.make_agent()
+        self.agent = task.make_agent(image_size=self.image_size())
         self.costs = [task_cost(task, c) for c in range(task.num_conditions)]
         self.sampler = make_sampler(config, task, self.agent)
+
+    def image_size(self) -> tuple[int, int] | None:
+        """Camera images to render with every sample (none: the controllers never look)."""
+        return None
 
     def close(self) -> None:
         """Stop the sampler's workers, if any."""

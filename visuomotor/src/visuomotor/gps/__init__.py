@@ -3,8 +3,9 @@
 The pieces of BADMM GPS (Section 4, Appendix A.1 of the paper): the dual step, the nu_t
 schedule, the trajectory step's cost (Lagrangian term and KL to the policy; solved by
 `trajopt.optimize_augmented`), and the policy's linearisation around the samples with
-its GMM prior. The policy itself is in `visuomotor.policy`, the loops that use these in
-`visuomotor.algorithms`.
+its GMM prior; what the network observes (`PolicyInputs`: the state, or the robot's
+configuration and a camera image). The policy itself is in `visuomotor.policy`, the
+loops that use these in `visuomotor.algorithms`.
 """
 
 from visuomotor.gps.badmm import (
@@ -16,7 +17,8 @@ from visuomotor.gps.badmm import (
     update_nu,
 )
 from visuomotor.gps.linearize import linearize_policy
+from visuomotor.gps.observations import PolicyInputs
 from visuomotor.gps.policy_prior import PolicyPrior
 
-__all__ = ["ALPHA", "NU_INITIAL", "PolicyPrior", "dual_cost", "dual_step",
+__all__ = ["ALPHA", "NU_INITIAL", "PolicyInputs", "PolicyPrior", "dual_cost", "dual_step",
            "linearize_policy", "trajectory_cost", "update_nu"]

@@ -27,8 +27,9 @@ from visuomotor.dynamics.regression import NIWPrior
 class PolicyPrior:
     """A mixture over [x; mu_pi(x)] of the states of up to `max_samples` recent samples.
 
-    Use per condition: `add(x)` with each new batch of states (N, T, dX), `fit(mean)`
-    after the network changed (mean: states (..., dX) -> mean actions (..., dU)), then
+    Use per condition: `add(x, o)` with each new batch of states (N, T, dX) and the
+    network's observations of them (N, T, dO; default o = x), `fit(mean)` after the
+    network changed (mean: observations (..., dO) -> mean actions (..., dU)), then
     `step_priors(x, u)` for `linearize_policy(..., prior=...)`.
     """
 
@@ -43,27 +44,35 @@ class PolicyPrior:
                                 warm_iterations=warm_iterations,
                                 regularization=regularization, seed=seed)
         self._x: np.ndarray | None = None
+        self._observations: np.ndarray | None = None
         #: A tag of the network the mixture was last fitted to (`fit(..., tag)`); None
         #: before the first fit and after new samples were added.
         self.fitted_to = None
 
-    def add(self, x) -> None:
-        """Buffer the states x (N, T, dX) of new samples (the oldest beyond `max_samples`
-        are dropped)."""
+    def add(self, x, observations=None) -> None:
+        """Buffer the states x (N, T, dX) of new samples and what the network sees of them
+        (N, T, dO; None: x itself); the oldest beyond `max_samples` are dropped."""
         x = np.asarray(x, dtype=np.float64)
         if x.ndim != 3:
             raise ValueError(f"expected states (N, T, dX), got shape {x.shape}")
+        obs = x if observations is None else np.asarray(observations)
+        if obs.shape[:2] != x.shape[:2]:
+            raise ValueError(f"observations {obs.shape} and states {x.shape} differ in "
+                             "samples or steps")
         self._x = x if self._x is None else np.concatenate([self._x, x])
         self._x = self._x[-self.max_samples:]
+        self._observations = (obs if self._observations is None
+                              else np.concatenate([self._observations, obs]))
+        self._observations = self._observations[-self.max_samples:]
         self.fitted_to = None
 
     def fit(self, policy_mean: Callable[[jax.Array], jax.Array], tag=None) -> None:
-        """Refit the mixture to [x; policy_mean(x)] over every buffered state; `tag`
+        """Refit the mixture to [x; policy_mean(o)] over every buffered state; `tag`
         names the network (see `fitted_to`)."""
         if self._x is None:
             raise RuntimeError("PolicyPrior.add must be called before fit")
         n, horizon, _ = self._x.shape
-        u = np.asarray(policy_mean(jnp.asarray(self._x)), dtype=np.float64)
+        u = np.asarray(policy_mean(jnp.asarray(self._observations)), dtype=np.float64)
         points = np.concatenate([self._x, u], axis=-1).reshape(n * horizon, -1)
         self.mixture.fit_points(points, capacity=self.max_samples * horizon)
         self.fitted_to = tag

@@ -68,6 +68,12 @@ class GaussianPolicy(nnx.Module):
                    spec=spec, standardized_dims=config_dim)
 
     @property
+    def has_convolutions(self) -> bool:
+        """A visuomotor network (`visuomotor`), trained step by step (training.py)."""
+        spec = json.loads(self.spec)
+        return bool(spec) and spec.get("kind") == "visuomotor"
+
+    @property
     def obs_dim(self) -> int:
         return self.obs_mean.get_value().shape[0]
 

@@ -48,28 +48,41 @@ def _optimizer(settings: TrainingSettings) -> optax.GradientTransformation:
 
 
 @functools.cache
-def _trainer(graphdef: nnx.GraphDef, settings: TrainingSettings):
-    """All of a fit's steps as one compiled `lax.scan` (a Python loop of jitted steps
-    spends more time dispatching than computing on these small networks); compiled once
-    per architecture and settings."""
+def _trainer(graphdef: nnx.GraphDef, settings: TrainingSettings, scan: bool = True):
+    """A fit's steps, compiled once per architecture and settings: as one `lax.scan`
+    for the small full-state networks (a Python loop of jitted steps spends more time
+    dispatching than computing on them), or one jitted step per batch for the
+    visuomotor CNN (`scan=False`: XLA's CPU scan of its steps ran 10x slower than the
+    same steps in a loop, 13.4 vs 1.4 s for a policy step on arm7_cube at 32 px)."""
     optimizer = _optimizer(settings)
 
     def loss(params, rest, obs, mean, precision):
         return weighted_loss(nnx.merge(graphdef, params, rest), obs, mean, precision)
 
-    @jax.jit
-    def train(params, rest, obs, mean, precision, batches):
-        def step(carry, idx):
-            params, opt_state = carry
-            value, grads = jax.value_and_grad(loss)(params, rest, obs[idx], mean[idx],
-                                                    precision[idx])
-            updates, opt_state = optimizer.update(grads, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), value
+    def step(carry, idx, obs, mean, precision, rest):
+        params, opt_state = carry
+        value, grads = jax.value_and_grad(loss)(params, rest, obs[idx], mean[idx],
+                                                precision[idx])
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), value
 
-        (params, _), losses = jax.lax.scan(step, (params, optimizer.init(params)), batches)
+    @jax.jit
+    def train_scan(params, rest, obs, mean, precision, batches):
+        (params, _), losses = jax.lax.scan(
+            lambda carry, idx: step(carry, idx, obs, mean, precision, rest),
+            (params, optimizer.init(params)), batches)
         return params, losses
 
-    return train
+    jitted_step = jax.jit(step)
+
+    def train_loop(params, rest, obs, mean, precision, batches):
+        carry, losses = (params, optimizer.init(params)), []
+        for idx in batches:
+            carry, value = jitted_step(carry, idx, obs, mean, precision, rest)
+            losses.append(value)
+        return carry[0], jnp.stack(losses)
+
+    return train_scan if scan else train_loop
 
 
 def fit(policy: GaussianPolicy, observations: jax.Array, target_mean: jax.Array,
@@ -94,7 +107,7 @@ def fit(policy: GaussianPolicy, observations: jax.Array, target_mean: jax.Array,
     batches = (np.broadcast_to(np.arange(m), (s.steps, m)) if batch == m else
                np.stack([rng.choice(m, size=batch, replace=False) for _ in range(s.steps)]))
     graphdef, params, rest = nnx.split(policy, nnx.Param, ...)
-    params, losses = _trainer(graphdef, s)(params, rest, obs, mean, precision,
-                                           jnp.asarray(batches))
+    trainer = _trainer(graphdef, s, scan=not policy.has_convolutions)
+    params, losses = trainer(params, rest, obs, mean, precision, jnp.asarray(batches))
     nnx.update(policy, params)
     return np.asarray(losses)

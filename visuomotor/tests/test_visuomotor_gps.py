@@ -1,0 +1,90 @@
+"""Guided policy search with the visuomotor network: the agents render, the samples
+carry their images, the network is trained on [configuration; image] and evaluated
+alone on the training, new and distractor cube positions."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from visuomotor import envs
+from visuomotor.algorithms import BADMMGPS
+from visuomotor.config import from_dict
+from visuomotor.train import train
+
+SIZE = 32
+
+
+def _config(iterations=2, **gps):
+    return from_dict({
+        "name": "cube_visual", "task": "arm7_cube", "task_options": {"short": 6},
+        "algorithm": {"iterations": iterations, "samples_per_condition": 3},
+        "gps": {"method": "badmm", "network": "visuomotor", "image_size": SIZE,
+                "hidden": [16], "train_steps": 30, **gps}})
+
+
+def test_visuomotor_gps_trains_on_images_and_evaluates_every_scene(tmp_path):
+    run = train(_config(), tmp_path, progress=False, video=False)
+    metrics = run.metrics()
+    task = envs.make("arm7_cube")
+    for m in metrics:
+        assert len(m["policy_distance"]) == task.num_conditions == 9
+        assert len(m["policy_test_distance"]) == len(task.test_conditions) == 13
+        assert np.all(np.isfinite(m["policy_distance"] + m["policy_test_distance"]))
+    before, after = metrics[-1]["policy_loss"]
+    assert after < before
+
+
+def test_the_network_sees_the_cube_only_through_the_camera():
+    algorithm = BADMMGPS(_config(iterations=1), envs.make("arm7_cube", short=6))
+    state = algorithm.initial_state()
+    batch = algorithm.sampler.sample(0, state.conditions[0].controller, 2,
+                                     jax.random.PRNGKey(0))
+    assert batch.images.shape == (2, 6, SIZE, SIZE, 3) and batch.images.dtype == np.uint8
+    o = algorithm.inputs.of_batch(batch)
+    assert o.shape == (2, 6, 14 + SIZE * SIZE * 3)
+    np.testing.assert_array_equal(o[..., :14], batch.x[..., :14].astype(np.float32))
+    # The same arm state over two cube positions: only the image differs, and so do the
+    # (untrained) network's torques.
+    first = algorithm.agent.reset(0)
+    other = algorithm.agent.reset(8)
+    np.testing.assert_array_equal(first.x, other.x)
+    inputs = jnp.asarray(np.stack([algorithm.inputs.of_observation(obs)
+                                   for obs in (first, other)]))
+    actions = np.asarray(state.policy.mean(inputs))
+    assert np.abs(actions[0] - actions[1]).max() > 1e-6
+    algorithm.close()
+
+
+def test_bad_network_settings_name_the_key():
+    for gps, message in (({"network": "cnn"}, "gps.network must be 'mlp' or 'visuomotor'"),
+                         ({"head": "softmax"}, "gps.head 'softmax'"),
+                         ({"image_size": 16}, "gps.image_size = 16")):
+        with pytest.raises(ValueError, match=message):
+            BADMMGPS(_config(**gps), envs.make("arm7_cube", short=6))
+
+
+def test_batches_concatenate_with_and_without_images():
+    """What the Ray sampler does with the chunks its actors send back."""
+    from visuomotor.sampling import SampleBatch
+
+    rng = np.random.default_rng(0)
+
+    def batch(n, images):
+        return SampleBatch(x=rng.normal(size=(n, 3, 4)), u=rng.normal(size=(n, 3, 2)),
+                           ee=rng.normal(size=(n, 3, 6)), ee_jac=rng.normal(size=(n, 3, 6, 4)),
+                           images=rng.integers(0, 255, (n, 3, 8, 8, 3), dtype=np.uint8)
+                           if images else None)
+
+    parts = [batch(2, True), batch(1, True)]
+    whole = SampleBatch.concatenate(parts)
+    assert whole.num_samples == 3
+    np.testing.assert_array_equal(whole.images[2], parts[1].images[0])
+    np.testing.assert_array_equal(whole.x[:2], parts[0].x)
+    assert SampleBatch.concatenate([batch(1, False), batch(2, False)]).images is None
