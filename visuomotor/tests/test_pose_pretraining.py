@@ -74,6 +74,7 @@ def test_the_command_writes_results_plot_and_parameters(tmp_path, capsys):
         assert (out / f"pose_{head}.npz").stat().st_size > 1000
         assert results["heads"][head]["test_cm_mean"] > 0
     assert (out / "pose_errors.png").stat().st_size > 1000
+    assert (out / "feature_points.png").stat().st_size > 500
     assert "spatial_softmax" in capsys.readouterr().out
 
 

@@ -163,3 +163,17 @@ def test_the_policy_trains_on_visual_observations():
     precisions = jnp.broadcast_to(jnp.eye(2), (16, 2, 2))
     losses = fit(policy, obs, targets, precisions, TrainingSettings(steps=60, batch_size=None))
     assert losses[-1] < 0.5 * losses[0]
+
+
+def test_feature_points_are_drawn_where_they_point():
+    from visuomotor.viz import draw_feature_points
+
+    image = np.zeros((10, 20, 3), np.uint8)
+    drawn = draw_feature_points(image, np.array([[-1.0, -1.0], [1.0, 1.0]]), scale=4)
+    assert drawn.shape == (40, 80, 3)
+    assert drawn[2, 2].any() and drawn[37, 77].any()  # top-left and bottom-right pixels
+    assert not drawn[20, 40].any()  # nothing in between
+    assert not (drawn[2, 2] == drawn[37, 77]).all()  # one colour per point
+    trunk = VisionTrunk(SIZE, rngs=nnx.Rngs(0))
+    points = trunk.feature_points(jnp.asarray(_observations(2)[:, 4:].reshape(2, SIZE, SIZE, 3)))
+    assert points.shape == (2, 32, 2) and float(jnp.abs(points).max()) <= 1.0

@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Render images of a visual task's target in random poses (the arm "
         "perturbed around its start), train the vision layers with each head to predict "
         "the target's 3-D points, and report the held-out error in cm (the paper's "
-        "Table 3). Writes results.json, pose_errors.png and each head's parameters.",
+        "Table 3). Writes results.json, pose_errors.png, feature_points.png (the spatial "
+        "softmax's feature points on held-out images) and each head's parameters.",
         epilog="example:\n  visuomotor pretrain-pose arm7_cube --images 1000 --image-size 64\n"
         "  visuomotor pretrain-pose arm7_cube --heads spatial_softmax --steps 500",
         formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -237,7 +238,7 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
     from visuomotor import envs
     from visuomotor import pose_pretraining as pp
     from visuomotor.policy.vision import HEADS, parameter_count
-    from visuomotor.viz import plot_pose_errors
+    from visuomotor.viz import feature_point_figure, plot_pose_errors
 
     heads = list(HEADS) if args.heads == "all" else [h.strip() for h in args.heads.split(",")]
     unknown = [h for h in heads if h not in HEADS]
@@ -283,6 +284,10 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
         test_err, train_err = pp.point_errors(model, test_data), pp.point_errors(model,
                                                                                 train_data)
         model.save(out / f"pose_{head}.npz")
+        if head == "spatial_softmax":  # where its 32 feature points go on 4 test images
+            shown = test_data.images[:4]
+            feature_point_figure(shown, np.asarray(model.regressor.trunk.feature_points(
+                shown)), out / "feature_points.png")
         results["heads"][head] = {
             "test_cm_mean": 100 * float(test_err.mean()),
             "test_cm_std": 100 * float(test_err.std()),

@@ -109,3 +109,32 @@ def save_gif(frames: list[np.ndarray], path: str | Path, fps: int = 20) -> None:
     images = [Image.fromarray(f) for f in frames]
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps),
                    loop=0)
+
+
+def draw_feature_points(image: np.ndarray, points: np.ndarray, scale: int = 4) -> np.ndarray:
+    """The image (H, W, 3) uint8 enlarged `scale` times, with one coloured dot per
+    feature point (K, 2) in the spatial softmax's coordinates ([-1, 1], x along the
+    width): the paper's Figures 10 and 11."""
+    h, w = image.shape[:2]
+    big = np.repeat(np.repeat(np.asarray(image, np.uint8), scale, axis=0), scale, axis=1).copy()
+    colours = (np.asarray(_pyplot().get_cmap("hsv")(np.linspace(0, 1, len(points),
+                                                                  endpoint=False)))[:, :3]
+               * 255).astype(np.uint8)
+    radius = max(1, scale // 2)
+    for (px, py), colour in zip(np.asarray(points), colours, strict=True):
+        col = (px + 1) / 2 * (w - 1) * scale + scale / 2
+        row = (py + 1) / 2 * (h - 1) * scale + scale / 2
+        r0, c0 = int(np.rint(row)), int(np.rint(col))
+        big[max(0, r0 - radius):r0 + radius + 1, max(0, c0 - radius):c0 + radius + 1] = colour
+    return big
+
+
+def feature_point_figure(images: np.ndarray, points: np.ndarray, path: str | Path,
+                         scale: int = 4) -> None:
+    """A row of images (n, H, W, 3) with their feature points (n, K, 2) drawn, as PNG."""
+    from PIL import Image
+
+    frames = [draw_feature_points(im, p, scale) for im, p in zip(images, points, strict=True)]
+    gap = np.full((frames[0].shape[0], 4, 3), 255, np.uint8)
+    row = np.concatenate([piece for f in frames for piece in (f, gap)][:-1], axis=1)
+    Image.fromarray(row).save(path)

@@ -110,6 +110,12 @@ class VisionTrunk(nnx.Module):
             x = jax.nn.relu(conv(x))
         return x
 
+    def feature_points(self, images: jax.Array) -> jax.Array:
+        """The spatial softmax's expected positions (B, C, 2) as (x, y) in [-1, 1], for
+        any head (the fully connected heads do not use them)."""
+        points = self.softmax(self.feature_maps(images))
+        return points.reshape(points.shape[0], -1, 2)
+
     def __call__(self, images: jax.Array) -> jax.Array:
         maps = self.feature_maps(images)
         if self.head == "spatial_softmax":
