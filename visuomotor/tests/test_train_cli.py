@@ -1,4 +1,4 @@
-"""`visuomotor train` and `visuomotor plot` as a user runs them (short horizons)."""
+"""`visuomotor train`, `eval` and `plot` as a user runs them (short horizons)."""
 
 from __future__ import annotations
 
@@ -49,6 +49,15 @@ def test_train_writes_a_run_and_resumes(tmp_path):
     plot = visuomotor("plot", str(run), "-o", "curves.png", cwd=tmp_path)
     assert plot.returncode == 0 and (tmp_path / "curves.png").is_file()
 
+    evaluation = visuomotor("eval", str(run), "--samples", "2", cwd=tmp_path)
+    assert evaluation.returncode == 0, evaluation.stderr
+    assert "mean controller" in evaluation.stdout and "noisy samples" in evaluation.stdout
+    result = json.loads((run / "evaluation.json").read_text())
+    assert len(result["conditions"]) == 4
+    for c in result["conditions"]:
+        assert len(c["noisy_distances"]) == 2 and 0 <= c["noisy_successes"] <= 2
+        assert c["mean_success"] == (c["mean_distance"] < result["success_threshold"])
+
 
 def test_bad_config_is_reported_with_the_key(tmp_path):
     (tmp_path / "bad.toml").write_text('name = "x"\ntask = "peg2d"\n[algorithm]\nitrations = 2\n')
@@ -72,6 +81,11 @@ def test_ilqg_reference_line_on_a_plot(tmp_path):
     assert bad.returncode == 2 and "visuomotor ilqg" in bad.stderr
     wrong = visuomotor("ilqg", "peg9d", cwd=tmp_path)
     assert wrong.returncode == 2 and "peg2d" in wrong.stderr
+
+
+def test_eval_rejects_a_folder_that_is_not_a_run(tmp_path):
+    out = visuomotor("eval", str(tmp_path), cwd=tmp_path)
+    assert out.returncode == 2 and "not a run folder (no config.json)" in out.stderr
 
 
 def test_plot_rejects_a_folder_that_is_not_a_run(tmp_path):

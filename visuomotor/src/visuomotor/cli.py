@@ -1,4 +1,5 @@
-"""The `visuomotor` command: train an experiment, compute the iLQG reference, plot runs.
+"""The `visuomotor` command: train an experiment, evaluate and plot runs, compute the iLQG
+reference, pretrain vision layers on poses.
 
 Exit codes: 0 success, 1 the run failed, 2 bad input (config, paths, options).
 """
@@ -91,6 +92,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help="JSON file to write (default: runs/ilqg_<task>.json)")
     ilqg.add_argument("--quiet", action="store_true", help="no per-iteration log")
     ilqg.set_defaults(run=_ilqg)
+
+    evaluate = verbs.add_parser(
+        "eval", help="evaluate a run's final controllers, with and without noise",
+        description="Roll out each saved controller of a run once without noise and "
+        "--samples times with its noise; print the final distance and the task's success "
+        "per condition, and write them to RUN/evaluation.json.",
+        epilog="example:\n  visuomotor eval runs/cube_controllers --samples 10")
+    evaluate.add_argument("run_dir", type=Path, metavar="RUN", help="a run folder")
+    evaluate.add_argument("--samples", type=int, default=5,
+                          help="noisy rollouts per condition (default: 5)")
+    evaluate.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
+    evaluate.set_defaults(run=_evaluate)
 
     pose = verbs.add_parser(
         "pretrain-pose", help="pose pretraining of the vision layers; compare the heads",
@@ -224,8 +237,6 @@ def _ilqg(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-if __name__ == "__main__":
-    sys.exit(main())
 
 
 def _pretrain_pose(args: argparse.Namespace) -> int:
@@ -301,3 +312,47 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
     print(f"{out}: results.json, pose_errors.png; guessing the mean pose: "
           f"{results['mean_guess_cm']:.2f} cm")
     return EXIT_OK
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import numpy as np
+
+    from visuomotor import envs
+    from visuomotor.evaluation import evaluate_controllers
+    from visuomotor.runs import Run
+
+    if not (args.run_dir / "config.json").exists():
+        print(f"visuomotor: error: {args.run_dir}: not a run folder (no config.json). Fix: "
+              "pass a folder written by `visuomotor train`.", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.samples < 1:
+        print("visuomotor: error: --samples must be at least 1", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    run = Run(args.run_dir)
+    config = run.config()
+    task = envs.make(config.task, **config.task_options)
+    try:
+        results = evaluate_controllers(run, task, args.samples, args.seed)
+    except FileNotFoundError as error:
+        print(f"visuomotor: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{'condition':>9}  {'mean controller':>15}  {'noisy samples (mean)':>20}  successes")
+    for r in results:
+        print(f"{r.condition:>9}  {r.mean_distance:>15.4f}  "
+              f"{np.mean(r.noisy_distances):>20.4f}  "
+              f"{'yes' if r.mean_success else 'no ':>3} + {r.noisy_successes}/{args.samples}")
+    wins = sum(r.mean_success for r in results)
+    noisy = sum(r.noisy_successes for r in results)
+    print(f"success below {task.success_threshold}: mean controller {wins}/{len(results)}, "
+          f"noisy samples {noisy}/{len(results) * args.samples}")
+    (run.path / "evaluation.json").write_text(json.dumps(
+        {"samples": args.samples, "seed": args.seed,
+         "success_threshold": task.success_threshold,
+         "conditions": [vars(r) | {"noisy_distances": list(r.noisy_distances)}
+                        for r in results]}, indent=2) + "\n")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

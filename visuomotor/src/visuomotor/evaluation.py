@@ -1,0 +1,60 @@
+"""Evaluating a run's final controllers: their mean (no noise) and noisy samples as the
+learner draws them, per condition, with the task's success test. The learner's own
+metrics are means over its noisy samples, which hide how well the controller itself
+does (on the cube, the noise-free controllers insert the block where the noisy samples'
+mean distance is still 3-10 cm).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+
+from visuomotor.controllers import LinearGaussianController
+from visuomotor.envs import Observation, Task
+from visuomotor.runs import Run
+from visuomotor.sampling import sample
+
+
+@dataclass(frozen=True)
+class ConditionResult:
+    condition: int
+    mean_distance: float  # the controller's mean, no noise
+    noisy_distances: tuple[float, ...]
+    mean_success: bool
+    noisy_successes: int
+
+
+def final_observation(batch, i: int, condition: int) -> Observation:
+    return Observation(x=batch.x[i, -1], ee=batch.ee[i, -1], ee_jac=batch.ee_jac[i, -1],
+                       condition=condition)
+
+
+def evaluate_controllers(run: Run, task: Task, samples: int = 5,
+                         seed: int = 0) -> list[ConditionResult]:
+    """Each saved controller of `run` on its condition of `task`: once without noise,
+    `samples` times with its own noise (the run's noise smoothing)."""
+    config = run.config()
+    agent = task.make_agent()
+    results = []
+    try:
+        for c in range(task.num_conditions):
+            path = run.path / "controllers" / f"condition_{c}.npz"
+            if not path.exists():
+                raise FileNotFoundError(f"{path}: no controller saved for condition {c}. "
+                                        "Fix: evaluate a run that finished an iteration.")
+            controller = LinearGaussianController.load(path)
+            clean = sample(agent, c, controller, 1, jax.random.PRNGKey(seed), noisy=False)
+            noisy = sample(agent, c, controller, samples, jax.random.PRNGKey(seed + 1 + c),
+                           noise_sigma=config.algorithm.noise_sigma)
+            mean_obs = final_observation(clean, 0, c)
+            noisy_obs = [final_observation(noisy, i, c) for i in range(samples)]
+            results.append(ConditionResult(
+                condition=c, mean_distance=task.distance(mean_obs),
+                noisy_distances=tuple(task.distance(o) for o in noisy_obs),
+                mean_success=task.success(mean_obs),
+                noisy_successes=sum(task.success(o) for o in noisy_obs)))
+    finally:
+        agent.close()
+    return results
