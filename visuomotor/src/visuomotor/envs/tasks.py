@@ -357,23 +357,23 @@ def peg3d() -> Task:
     )
 
 
+def _arm7_task(**fields) -> Task:
+    """A task of the 7-DoF arm (arm7.xml, arm7_cube.xml): T 100 at 20 Hz as on the PR2,
+    its points and their velocities in the state, its links gravity compensated."""
+    return Task(horizon=100, dt=0.05, substeps=10, nq=7, nu=7, ee_velocities=True,
+                ee_in_state=True, gravcomp_bodies=("shoulder", "upper_arm", "forearm", "hand"),
+                **fields)
+
+
 def arm7_peg() -> Task:
     def cond(off):
         return Condition(hole_pos=ARM7_HOLE_POS, base_offset=off, init_qpos=ARM7_INIT_QPOS)
 
-    return Task(
+    return _arm7_task(
         name="arm7_peg",
         model_file="arm7.xml",
-        horizon=100,
-        dt=0.05,
-        substeps=10,
-        nq=7,
-        nu=7,
         conditions=tuple(cond(o) for o in ARM7_BASE_OFFSETS),
         test_conditions=tuple(cond(o) for o in ARM7_TEST_BASE_OFFSETS),
-        ee_velocities=True,
-        ee_in_state=True,
-        gravcomp_bodies=("shoulder", "upper_arm", "forearm", "hand"),
         description=(
             "7-DoF PR2-style arm with a 0.5-long peg; x = [qpos 7, qvel 7, 2 peg points 6,"
             " their velocities 6] (26-D), dU 7, T 100 at 20 Hz; 4 base offsets."
@@ -410,20 +410,12 @@ def arm7_cube() -> Task:
     tests = [cond(p) for p in new] + [cond(p, scene) for scene in ("clutter", "colours",
                                                                      "lighting")
                                       for p in distractor_positions]
-    return Task(
+    return _arm7_task(
         name="arm7_cube",
         model_file="arm7_cube.xml",
-        horizon=100,
-        dt=0.05,
-        substeps=10,
-        nq=7,
-        nu=7,
         conditions=tuple(cond(p) for p in train),
         test_conditions=tuple(tests),
         ee_sites=("peg_tip", "peg_base", "peg_side"),
-        ee_velocities=True,
-        ee_in_state=True,
-        gravcomp_bodies=("shoulder", "upper_arm", "forearm", "hand"),
         peg_length=CUBE_BLOCK_LENGTH,
         target_offsets=CUBE_TARGET_OFFSETS,
         success_threshold=0.02,  # the block's bottom within 2 cm of the hole's (6 cm deep)
