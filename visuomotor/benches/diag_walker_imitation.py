@@ -34,13 +34,16 @@ def main() -> None:
     parser.add_argument("--hidden", type=int, nargs="+", default=[64, 64])
     parser.add_argument("--steps", type=int, default=10000)
     parser.add_argument("--batch", type=int, default=25)
+    parser.add_argument("--track-position", type=float, default=100.0,
+                        help="the stabilising LQR's weight on joint positions (default 100)")
     args = parser.parse_args()
 
     task = walker()
     agent = task.make_agent()
     start = time.perf_counter()
-    demo, _ = demonstration(task, 0, DemonstrationSettings(stages=3, iterations=30),
-                            agent=agent)
+    settings = DemonstrationSettings(stages=3, iterations=30,
+                                     track_position=args.track_position)
+    demo, _ = demonstration(task, 0, settings, agent=agent)
     K, k = np.asarray(demo.K), np.asarray(demo.k)
     T, dU = k.shape
     print(f"demonstration: {time.perf_counter() - start:.0f} s, |K| max {np.abs(K).max():.0f}")
@@ -53,7 +56,10 @@ def main() -> None:
 
     x = batch.x.reshape(-1, task.dX)
     low, high = agent.u_min, agent.u_max  # what the simulator would apply
-    targets = np.clip(np.einsum("tux,ntx->ntu", K, batch.x) + k[None], low, high)
+    raw = np.einsum("tux,ntx->ntu", K, batch.x) + k[None]
+    print(f"controller actions at the samples: |u| up to {np.abs(raw).max():.0f} N m, "
+          f"{np.mean((raw < low) | (raw > high)):.1%} beyond the motors' range (clipped)")
+    targets = np.clip(raw, low, high)
     policy = GaussianPolicy.mlp(task.dX, dU, tuple(args.hidden), activation="relu")
     losses = fit(policy, jnp.asarray(x), jnp.asarray(targets.reshape(-1, dU)),
                  jnp.broadcast_to(jnp.eye(dU), (len(x), dU, dU)),

@@ -107,6 +107,7 @@ class BADMMGPS(TrajectoryOptimization):
         self._observations: dict[int, jax.Array] = {}
 
     def image_size(self) -> tuple[int, int] | None:
+        """Images for a visuomotor network (checking the `[gps]` keys it needs)."""
         g = self.config.gps
         if g.network not in ("mlp", "visuomotor"):
             raise ValueError(f"gps.network must be 'mlp' or 'visuomotor', not {g.network!r}")
@@ -287,11 +288,11 @@ class BADMMGPS(TrajectoryOptimization):
         before and after."""
         policy = state.policy
         obs, targets, precisions = [], [], []
-        for cs, batch in zip(state.conditions, samples, strict=True):
+        for c, (cs, batch) in enumerate(zip(state.conditions, samples, strict=True)):
             K, k = np.asarray(cs.controller.K), np.asarray(cs.controller.k)
             x = batch.x  # (N, T, dX)
-            o = self.inputs.of_batch(batch)  # (N, T, dO)
-            obs.append(o.reshape(-1, o.shape[-1]))
+            o = self._observations[c]  # (N, T, dO)
+            obs.append(np.asarray(o).reshape(-1, o.shape[-1]))
             targets.append((np.einsum("tux,ntx->ntu", K, x) + k[None]).reshape(-1, k.shape[-1]))
             precision = np.asarray(cs.controller.inv_cov)
             precisions.append(np.broadcast_to(precision[None], (x.shape[0], *precision.shape))
