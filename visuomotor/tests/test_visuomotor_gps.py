@@ -1,6 +1,6 @@
 """Guided policy search with the visuomotor network: the agents render, the samples
-carry their images, the network is trained on [configuration; image] and evaluated
-alone on the training, new and distractor cube positions."""
+carry their images, the network sees the cube only through them (its training and
+evaluation on every scene: test_pipeline.py's smoke run)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,6 @@ import pytest
 from visuomotor import envs
 from visuomotor.algorithms import BADMMGPS
 from visuomotor.config import from_dict
-from visuomotor.train import train
 
 SIZE = 32
 
@@ -27,18 +26,6 @@ def _config(iterations=2, **gps):
         "algorithm": {"iterations": iterations, "samples_per_condition": 3},
         "gps": {"method": "badmm", "network": "visuomotor", "image_size": SIZE,
                 "hidden": [16], "train_steps": 30, **gps}})
-
-
-def test_visuomotor_gps_trains_on_images_and_evaluates_every_scene(tmp_path):
-    run = train(_config(), tmp_path, progress=False, video=False)
-    metrics = run.metrics()
-    task = envs.make("arm7_cube")
-    for m in metrics:
-        assert len(m["policy_distance"]) == task.num_conditions == 9
-        assert len(m["policy_test_distance"]) == len(task.test_conditions) == 13
-        assert np.all(np.isfinite(m["policy_distance"] + m["policy_test_distance"]))
-    before, after = metrics[-1]["policy_loss"]
-    assert after < before
 
 
 def test_the_network_sees_the_cube_only_through_the_camera():
@@ -63,7 +50,7 @@ def test_the_network_sees_the_cube_only_through_the_camera():
 
 
 def test_bad_network_settings_name_the_key():
-    for gps, message in (({"network": "cnn"}, "gps.network must be 'mlp' or 'visuomotor'"),
+    for gps, message in (({"network": "cnn"}, "gps.network must be one of mlp, full_state"),
                          ({"head": "softmax"}, "gps.head 'softmax'"),
                          ({"image_size": 16}, "gps.image_size = 16")):
         with pytest.raises(ValueError, match=message):

@@ -130,6 +130,34 @@ def build_parser() -> argparse.ArgumentParser:
                       help="folder to write (default: runs/pose_<task>)")
     pose.add_argument("--quiet", action="store_true", help="no progress bars")
     pose.set_defaults(run=_pretrain_pose)
+    pipe = verbs.add_parser(
+        "pipeline", help="the paper's visuomotor training pipeline and its baselines",
+        description="Section 5.2 of the paper in one command: (1) pose pretraining of the "
+        "vision layers, (2) the controllers, then guided policy search with the "
+        "full-state network (each phase from the previous one's controllers), (3) end to "
+        "end with the visuomotor network (fully connected layers first, then everything), "
+        "the pose-features baseline (vision frozen) and the pose-prediction baseline "
+        "(the full-state network fed the pose estimate); then every network alone on the "
+        "training positions, new positions and distractor scenes. Writes results.json, "
+        "results.md (success and trials per phase), success.png, learning_curves.png and "
+        "feature_points_rollout.png/.gif under --out. Finished phases are skipped and an "
+        "interrupted run is resumed: run the same command again.",
+        epilog="example (the cube, experiments/ of the repository):\n  visuomotor pipeline "
+        "experiments/cube_controllers.toml experiments/cube_full_state.toml \\\n"
+        "      experiments/cube_end_to_end.toml",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    pipe.add_argument("configs", type=Path, nargs="+", metavar="CONFIG",
+                      help="the phases' experiments in order: controllers and/or full "
+                      "state ([gps] network = 'full_state'), the last end to end "
+                      "(network = 'visuomotor')")
+    pipe.add_argument("--out", "-o", type=Path,
+                      help="folder for every phase (default: runs/<last config's name>_pipeline)")
+    pipe.add_argument("--pose-images", type=int, default=1000,
+                      help="images for pose pretraining, a fifth held out (default: 1000)")
+    pipe.add_argument("--pose-steps", type=int, default=2000,
+                      help="Adam steps of pose pretraining (default: 2000)")
+    pipe.add_argument("--quiet", action="store_true", help="no progress bars")
+    pipe.set_defaults(run=_pipeline)
     return parser
 
 
@@ -351,6 +379,26 @@ def _evaluate(args: argparse.Namespace) -> int:
          "success_threshold": task.success_threshold,
          "conditions": [vars(r) | {"noisy_distances": list(r.noisy_distances)}
                         for r in results]}, indent=2) + "\n")
+    return EXIT_OK
+
+
+def _pipeline(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from visuomotor.config import ConfigError, load_config
+    from visuomotor.pipeline import Pipeline, PoseSettings, run_pipeline
+
+    try:
+        if args.pose_images < 10 or args.pose_steps < 1:
+            raise ConfigError("--pose-images must be at least 10 and --pose-steps at least 1")
+        phases = tuple(load_config(path) for path in args.configs)
+        pipeline = Pipeline(phases, args.out or Path("runs") / f"{phases[-1].name}_pipeline",
+                            PoseSettings(args.pose_images, args.pose_steps))
+    except (ConfigError, ValueError) as error:
+        print(f"visuomotor: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    summary = run_pipeline(pipeline, progress=not args.quiet)
+    print((pipeline.out / "results.md").read_text(), end="")
+    print(f"wrote {pipeline.out}/results.json ({sum(summary['seconds'].values()):.0f} s)")
     return EXIT_OK
 
 

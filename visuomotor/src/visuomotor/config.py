@@ -61,6 +61,11 @@ class InitialControllerConfig:
     demonstration: bool = False
     demonstration_stages: int = 3
     demonstration_iterations: int = 30
+    #: Start from another run's last iteration instead (its folder, e.g.
+    #: "runs/cube_full_state"): its controllers, their step sizes and dynamics priors,
+    #: one per condition (the visuomotor pipeline's end-to-end phase continues the
+    #: full-state phase's controllers). Relative paths are from the working directory.
+    from_run: str = ""
 
 
 @dataclass(frozen=True)
@@ -71,12 +76,22 @@ class GPSConfig:
     #: The network: hidden layer sizes and their activation (relu, softplus, tanh).
     hidden: list[int] = field(default_factory=lambda: [40, 40])
     activation: str = "relu"
-    #: "mlp": on the full state; "visuomotor": the spatial-softmax CNN on the robot's
-    #: configuration and a camera image of image_size^2 pixels (ReLU; `hidden` its
-    #: fully connected layers), with one of the heads of Section 6.3.
+    #: "mlp": on the state x; "full_state": an MLP on x with the end-effector points
+    #: relative to the target's (the target's pose in the observation: the full-state
+    #: network of the visuomotor pipeline); "visuomotor": the spatial-softmax CNN on the
+    #: robot's configuration and a camera image of image_size^2 pixels (ReLU; `hidden`
+    #: its fully connected layers), with one of the heads of Section 6.3.
     network: str = "mlp"
     image_size: int = 64
     head: str = "spatial_softmax"
+    #: Visuomotor: the vision layers from pose pretraining (a `pose_<head>.npz` written
+    #: by `visuomotor pretrain-pose`, same head and image size); empty: random.
+    pretrained_vision: str = ""
+    #: Visuomotor: iterations (from the first) whose policy steps train the fully
+    #: connected layers only, the vision layers frozen (the paper's end-to-end phase
+    #: trains those first, then everything; at least `iterations`: the pose-features
+    #: baseline, vision never trained on the task).
+    frozen_vision_iterations: int = 0
     #: The policy step (the authors' defaults).
     train_steps: int = 3000
     batch_size: int = 25

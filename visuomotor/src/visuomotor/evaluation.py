@@ -58,3 +58,63 @@ def evaluate_controllers(run: Run, task: Task, samples: int = 5,
     finally:
         agent.close()
     return results
+
+
+@dataclass(frozen=True)
+class NetworkResult:
+    """The network alone (its mean, no noise) on one condition."""
+
+    group: str  # "train", "new" (held-out position) or a distractor scene
+    condition: int  # in the training task for "train", else in its test split
+    distance: float
+    success: bool
+
+
+def condition_groups(task: Task) -> list[str]:
+    """The group of each held-out condition: its scene if it has distractors, else "new"
+    for a target position not trained on, "train" for one that was."""
+    trained = {tuple(c.hole_pos) for c in task.conditions}
+    return [c.scene if c.scene != "plain" else
+            ("train" if tuple(c.hole_pos) in trained else "new")
+            for c in task.test_conditions]
+
+
+def evaluate_network(policy, task: Task, inputs, *, target_of=None,
+                     image_size: int | None = None) -> list[NetworkResult]:
+    """`policy`'s mean alone on every training and held-out condition of `task`.
+
+    `target_of(obs, task, c)` gives the target points a full-state network sees (default:
+    the condition's true ones); `image_size` makes the agents render (a visuomotor
+    network, or a pose estimator in `target_of`)."""
+    from visuomotor.gps import network_rollout
+
+    if target_of is None:
+        def target_of(obs, split, c):
+            return split.target(c)[:inputs.target_points] if inputs.needs_target else None
+    size = None if image_size is None else (image_size, image_size)
+    splits = [(task, ["train"] * task.num_conditions)]
+    if task.test_conditions:
+        splits.append((task.test_split(), condition_groups(task)))
+    results = []
+    for split, groups in splits:
+        agent = split.make_agent(image_size=size)
+        try:
+            for c, group in enumerate(groups):
+                out = network_rollout(policy, agent, c, inputs,
+                                      lambda obs, split=split, c=c: target_of(obs, split, c))
+                last = Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
+                                   condition=c)
+                results.append(NetworkResult(group, c, split.distance(last),
+                                             split.success(last)))
+        finally:
+            agent.close()
+    return results
+
+
+def success_by_group(results: list[NetworkResult]) -> dict[str, tuple[int, int]]:
+    """{group: (successes, conditions)} in the order the groups first appear."""
+    table: dict[str, list[int]] = {}
+    for r in results:
+        wins, total = table.setdefault(r.group, [0, 0])
+        table[r.group] = [wins + r.success, total + 1]
+    return {g: (w, n) for g, (w, n) in table.items()}

@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -101,10 +103,36 @@ class PoseModel:
     losses: np.ndarray
 
     def save(self, path) -> None:
-        """The regressor's parameters and the pose standardisation, as `.npz`."""
-        flat = nnx.traversals.flatten_mapping(nnx.to_pure_dict(nnx.state(self.regressor)))
-        arrays = {"/".join(map(str, k)): np.asarray(v) for k, v in flat.items()}
-        np.savez(path, **arrays, __pose_mean__=self.pose_mean, __pose_scale__=self.pose_scale)
+        """The regressor's parameters, its architecture and the pose standardisation,
+        as `.npz` (`load` reads it back)."""
+        trunk = self.regressor.trunk
+        spec = {"image_size": trunk.image_size, "head": trunk.head,
+                "pose_dim": int(self.pose_mean.shape[0]),
+                "filters": [c.out_features for c in trunk.convs]}
+        np.savez(path, **_flat_arrays(self.regressor), __pose_mean__=self.pose_mean,
+                 __pose_scale__=self.pose_scale, __losses__=self.losses,
+                 __spec__=np.array(json.dumps(spec)))
+
+    @classmethod
+    def load(cls, path) -> PoseModel:
+        """A model written by `save`."""
+        path = Path(path)
+        try:
+            data = dict(np.load(path))
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{path}: no pose model there. Fix: run visuomotor "
+                                    "pretrain-pose first, or correct the path.") from None
+        if "__spec__" not in data:
+            raise ValueError(f"{path}: not a pose model written by PoseModel.save (no "
+                             "architecture recorded). Fix: run visuomotor pretrain-pose "
+                             "again.")
+        spec = json.loads(str(data.pop("__spec__")))
+        regressor = PoseRegressor(spec["image_size"], spec["pose_dim"], head=spec["head"],
+                                  filters=tuple(spec["filters"]), rngs=nnx.Rngs(0))
+        model = cls(regressor, data.pop("__pose_mean__"), data.pop("__pose_scale__"),
+                    data.pop("__losses__"))
+        _fill(regressor, data, path)
+        return model
 
     def predict(self, images: np.ndarray, batch: int = 100) -> np.ndarray:
         """Predicted points (n, 3P) in metres."""
@@ -112,6 +140,44 @@ class PoseModel:
         out = [np.asarray(_apply(graphdef)(state, jnp.asarray(images[i:i + batch])))
                for i in range(0, len(images), batch)]
         return np.concatenate(out) * self.pose_scale + self.pose_mean
+
+
+def _flat_arrays(module: nnx.Module) -> dict[str, np.ndarray]:
+    flat = nnx.traversals.flatten_mapping(nnx.to_pure_dict(nnx.state(module)))
+    return {"/".join(map(str, k)): np.asarray(v) for k, v in flat.items()}
+
+
+def _fill(module: nnx.Module, arrays: dict[str, np.ndarray], source) -> None:
+    """Set `module`'s state from `_flat_arrays` output (the same architecture)."""
+    expected = _flat_arrays(module)
+    if set(expected) != set(arrays):
+        raise ValueError(f"{source}: holds {sorted(set(arrays) ^ set(expected))[:4]} that "
+                         "this architecture does not (or lacks them). Fix: build it with "
+                         "the same head, image size and filters.")
+    for key, value in arrays.items():
+        if expected[key].shape != value.shape:
+            raise ValueError(f"{source}: {key} has shape {value.shape}, this architecture "
+                             f"{expected[key].shape}. Fix: use the same image size.")
+    pure = nnx.traversals.unflatten_mapping({
+        tuple(int(k) if k.isdigit() else k for k in key.split("/")): jnp.asarray(value)
+        for key, value in arrays.items()})
+    state = nnx.state(module)
+    nnx.replace_by_pure_dict(state, pure)
+    nnx.update(module, state)
+
+
+def load_pretrained_vision(policy, path) -> PoseModel:
+    """Copy the vision layers of a saved pose model into a visuomotor `policy` (the
+    paper's initialisation of the end-to-end phase); returns the pose model."""
+    model = PoseModel.load(path)
+    trunk, pretrained = policy.network.trunk, model.regressor.trunk
+    if (trunk.image_size, trunk.head) != (pretrained.image_size, pretrained.head):
+        raise ValueError(f"{path}: vision layers for {pretrained.image_size} px images and "
+                         f"head {pretrained.head!r}, the policy has {trunk.image_size} px "
+                         f"and {trunk.head!r}. Fix: pretrain with the policy's image size "
+                         "and head (visuomotor pretrain-pose --image-size ... --heads ...).")
+    _fill(trunk, _flat_arrays(pretrained), path)
+    return model
 
 
 @functools.cache

@@ -50,10 +50,14 @@ def train(config: ExperimentConfig, runs_dir: str | os.PathLike[str] = "runs", *
 
 
 def _save_controllers(run: Run, state) -> None:
+    """The controllers, and the network of a guided policy search run (policy.npz)."""
     folder = run.path / "controllers"
     folder.mkdir(exist_ok=True)
     for c, cs in enumerate(state.conditions):
         cs.controller.save(folder / f"condition_{c}.npz")
+    policy = getattr(state, "policy", None)
+    if policy is not None:
+        policy.save(run.path / "policy.npz")
 
 
 def write_video(task, state, path: Path, size: int = 160, max_frames: int = 80) -> None:

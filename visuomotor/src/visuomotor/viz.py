@@ -138,3 +138,78 @@ def feature_point_figure(images: np.ndarray, points: np.ndarray, path: str | Pat
     gap = np.full((frames[0].shape[0], 4, 3), 255, np.uint8)
     row = np.concatenate([piece for f in frames for piece in (f, gap)][:-1], axis=1)
     Image.fromarray(row).save(path)
+
+
+def save_image_grid(rows: list[list[np.ndarray]], path: str | Path, gap: int = 4) -> None:
+    """Rows of same-sized RGB images (H, W, 3) uint8, white gaps between, as PNG."""
+    from PIL import Image
+
+    h, w = rows[0][0].shape[:2]
+    grid = np.full((len(rows) * (h + gap) - gap, len(rows[0]) * (w + gap) - gap, 3), 255,
+                   np.uint8)
+    for i, row in enumerate(rows):
+        for j, image in enumerate(row):
+            grid[i * (h + gap):i * (h + gap) + h, j * (w + gap):j * (w + gap) + w] = image
+    Image.fromarray(grid).save(path)
+
+
+def plot_success(table: dict[str, dict[str, tuple[int, int]]], path: str | Path,
+                 title: str = "") -> None:
+    """Success rate per group of conditions (train, new, distractor scenes), one bar per
+    method (`table[method][group] = (successes, conditions)`): the paper's Figure 9."""
+    plt = _pyplot()
+    methods = list(table)
+    groups = list(next(iter(table.values())))
+    width = 0.8 / len(methods)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for i, method in enumerate(methods):
+        rates = [100 * table[method][g][0] / table[method][g][1] for g in groups]
+        xs = np.arange(len(groups)) + (i - (len(methods) - 1) / 2) * width
+        ax.bar(xs, rates, width, label=method.replace("_", " "))
+    ax.set_xticks(range(len(groups)),
+                  [f"{g}\n({next(iter(table.values()))[g][1]} positions)" for g in groups])
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def policy_success_curves(runs: dict[str, list[dict[str, Any]]], path: str | Path,
+                          success_threshold: float, branches: int | None = None) -> None:
+    """The network alone per iteration of runs that follow each other (each starting
+    where the one before ended; those from the `branches`-th on all start where run
+    `branches - 1` ended, as alternatives): the fraction of training conditions (solid)
+    and held-out conditions (dashed) it solves, against samples per condition over all
+    runs. Runs without a network (controllers only) only move the axis on."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    offset = branch_offset = 0
+    for i, (label, metrics) in enumerate(runs.items()):
+        if branches is not None and i >= branches:
+            offset = branch_offset
+        if not metrics:
+            continue
+        samples = [offset + m["samples_per_condition"] for m in metrics]
+        if "policy_distance" in metrics[0]:
+            (line,) = ax.plot(samples, [100 * np.mean(np.array(m["policy_distance"])
+                                                      < success_threshold) for m in metrics],
+                              lw=2, label=f"{label}, training")
+            if metrics[0].get("policy_test_distance"):
+                ax.plot(samples, [100 * np.mean(np.array(m["policy_test_distance"])
+                                                < success_threshold) for m in metrics],
+                        lw=1.5, ls="--", color=line.get_color(), label=f"{label}, held out")
+        offset = samples[-1]
+        if branches is None or i < branches:
+            branch_offset = offset
+    ax.set_xlabel("samples per condition (all phases)")
+    ax.set_ylabel("network alone: success (%)")
+    ax.set_ylim(-3, 103)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -24,7 +24,6 @@ is trained on and linearised at the samples' observations.
 
 from __future__ import annotations
 
-import functools
 import logging
 import time
 from dataclasses import dataclass
@@ -42,7 +41,8 @@ from visuomotor.algorithms.trajectory_only import (
     stage_timer,
 )
 from visuomotor.config import ExperimentConfig
-from visuomotor.envs import Observation, Task, rollout
+from visuomotor.envs import Observation, Task
+from visuomotor.gps.observations import NETWORKS, policy_inputs
 from visuomotor.policy import (
     HEADS,
     GaussianPolicy,
@@ -51,14 +51,9 @@ from visuomotor.policy import (
     fit,
     weighted_loss,
 )
+from visuomotor.pose_pretraining import load_pretrained_vision
 
 log = logging.getLogger(__name__)
-
-
-@functools.cache
-def _compiled_mean(graphdef: nnx.GraphDef):
-    """The policy's mean as one compiled call per step of a rollout."""
-    return jax.jit(lambda params, x: nnx.merge(graphdef, params).mean(x))
 
 
 @dataclass
@@ -91,8 +86,7 @@ class BADMMGPS(TrajectoryOptimization):
             raise ValueError(f"gps.policy_prior must be 'gmm' or 'none', not {g.policy_prior!r}")
         if g.inner_iterations < 1:
             raise ValueError(f"gps.inner_iterations = {g.inner_iterations}: use 1 or more")
-        self.inputs = (gps.PolicyInputs(config_dim=2 * task.nq, image_size=g.image_size)
-                       if g.network == "visuomotor" else gps.PolicyInputs())
+        self.inputs = policy_inputs(config, task)
         self.training = TrainingSettings(steps=g.train_steps, batch_size=g.batch_size,
                                          learning_rate=g.learning_rate,
                                          weight_decay=g.weight_decay, seed=config.seed)
@@ -109,9 +103,10 @@ class BADMMGPS(TrajectoryOptimization):
     def image_size(self) -> tuple[int, int] | None:
         """Images for a visuomotor network (checking the `[gps]` keys it needs)."""
         g = self.config.gps
-        if g.network not in ("mlp", "visuomotor"):
-            raise ValueError(f"gps.network must be 'mlp' or 'visuomotor', not {g.network!r}")
-        if g.network == "mlp":
+        if g.network not in NETWORKS:
+            raise ValueError(f"gps.network must be one of {', '.join(NETWORKS)}, not "
+                             f"{g.network!r}")
+        if g.network != "visuomotor":
             return None
         if g.head not in HEADS:
             raise ValueError(f"gps.head {g.head!r}: choose one of {', '.join(HEADS)}")
@@ -127,6 +122,8 @@ class BADMMGPS(TrajectoryOptimization):
             policy = GaussianPolicy.visuomotor(g.image_size, self.inputs.config_dim,
                                                self.task.dU, head=g.head,
                                                hidden=tuple(g.hidden), seed=self.config.seed)
+            if g.pretrained_vision:
+                load_pretrained_vision(policy, g.pretrained_vision)
         else:
             policy = GaussianPolicy.mlp(self.task.dX, self.task.dU, tuple(g.hidden),
                                         activation=g.activation, seed=self.config.seed)
@@ -155,7 +152,7 @@ class BADMMGPS(TrajectoryOptimization):
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
             x = jnp.asarray(batch.x)  # the one array every linearisation of c is around
-            observations = self.inputs.of_batch(batch)
+            observations = self.inputs.of_batch(batch, self._target(self.task, c))
             self._observations[c] = jnp.asarray(observations)
             if state.policy_priors[c] is not None:
                 state.policy_priors[c].add(batch.x, observations)
@@ -196,10 +193,12 @@ class BADMMGPS(TrajectoryOptimization):
         record["trajopt_failed"] = [r is None for r in results]
 
         t = time.perf_counter()
-        train = [self._network_alone(state.policy, self.agent, c, self.inputs)
+        train = [self._network_alone(state.policy, self.agent, c, self.inputs,
+                                     self._target(self.task, c))
                  for c in range(self.task.num_conditions)]
         test = [] if self.test_task is None else [
-            self._network_alone(state.policy, self.test_agent, c, self.inputs)
+            self._network_alone(state.policy, self.test_agent, c, self.inputs,
+                                self._target(self.test_task, c))
             for c in range(self.test_task.num_conditions)]
         # (held-out observations are measured on the held-out task: its own holes)
         evaluation = {"policy_distance": [self.task.distance(o) for o in train],
@@ -268,7 +267,7 @@ class BADMMGPS(TrajectoryOptimization):
     def _fit_linearization(self, state: GPSState, c: int, x: jax.Array):
         policy, prior = state.policy, state.policy_priors[c]
         graphdef, params = nnx.split(policy)
-        compiled = _compiled_mean(graphdef)  # (eager calls of a CNN cost seconds each)
+        compiled = gps.compiled_mean(graphdef)  # (eager calls of a CNN cost seconds each)
 
         def policy_mean(observations):
             return compiled(params, observations).astype(jnp.float64)
@@ -301,22 +300,28 @@ class BADMMGPS(TrajectoryOptimization):
                  jnp.asarray(np.concatenate(precisions)))
         before = float(weighted_loss(policy, *pairs)) if bool(policy.normalized.get_value()) \
             else float("nan")  # (a first fit sets the normalisation: no "before" yet)
-        fit(policy, *pairs, self.training)
+        frozen = state.iteration < self.config.gps.frozen_vision_iterations
+        fit(policy, *pairs, self.training, trainable=FULLY_CONNECTED if frozen else nnx.Param)
         policy.cov.set_value(covariance_from_precisions(pairs[2]))
         state.policy_steps += 1
         return before, float(weighted_loss(policy, *pairs))
 
+    def _target(self, task: Task, c: int) -> np.ndarray | None:
+        """Condition c's target points, where the network sees them."""
+        return task.target(c)[:self.inputs.target_points] if self.inputs.needs_target else None
+
     @staticmethod
     def _network_alone(policy: GaussianPolicy, agent, condition: int,
-                       inputs: gps.PolicyInputs) -> Observation:
+                       inputs: gps.PolicyInputs, target=None) -> Observation:
         """The last observation of the network's mean action, without noise (no
         controller involved), on the agent's condition."""
-        graphdef, params = nnx.split(policy)
-        mean = _compiled_mean(graphdef)
-        out = rollout(agent, lambda t, obs: np.asarray(
-            mean(params, inputs.of_observation(obs)), np.float64), condition)
+        out = gps.network_rollout(policy, agent, condition, inputs, lambda obs: target)
         return Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
                            condition=condition)
+
+
+#: The policy step's trainable parameters while the vision layers are frozen.
+FULLY_CONNECTED = nnx.All(nnx.Param, nnx.PathContains("mlp"))
 
 
 class MDGPS(BADMMGPS):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -150,6 +151,9 @@ class TrajectoryOptimization:
 
     def initial_state(self) -> TrainingState:
         ic = self.config.initial_controller
+        if ic.from_run:
+            return TrainingState(iteration=0, conditions=self._conditions_of_run(ic.from_run),
+                                 key=jax.random.PRNGKey(self.config.seed))
         settings = InitialControllerSettings(
             stiffness=ic.stiffness, velocity_stiffness=ic.velocity_stiffness,
             initial_variance=ic.initial_variance, final_weight=ic.final_weight)
@@ -182,6 +186,29 @@ class TrajectoryOptimization:
             conditions.append(ConditionState(controller=ctrl, prior=prior))
         return TrainingState(iteration=0, conditions=conditions,
                              key=jax.random.PRNGKey(self.config.seed))
+
+    def _conditions_of_run(self, folder: str) -> list[ConditionState]:
+        """Another run's conditions at its last iteration (controllers, step sizes,
+        dynamics priors), checked against this task."""
+        from visuomotor.runs import Run
+
+        state = Run(Path(folder)).load_checkpoint()
+        if state is None:
+            raise FileNotFoundError(f"initial_controller.from_run = {folder!r}: no "
+                                    "checkpoint.pkl there. Fix: run that experiment first "
+                                    "(visuomotor train) or correct the path.")
+        conditions = state.conditions
+        T, dX, dU = self.task.T, self.task.dX, self.task.dU
+        shape = tuple(conditions[0].controller.K.shape) if conditions else None
+        if len(conditions) != self.task.num_conditions or shape != (T, dU, dX):
+            raise ValueError(f"initial_controller.from_run = {folder!r}: its "
+                             f"{len(conditions)} controllers of shape {shape} do not fit "
+                             f"task {self.task.name!r} ({self.task.num_conditions} "
+                             f"conditions, K of shape {(T, dU, dX)}). Fix: start from a run "
+                             "of the same task and horizon.")
+        for cs in conditions:
+            cs.last = None  # its fits belong to the other run's step-size history
+        return conditions
 
     def _demonstration(self, c: int) -> LinearGaussianController:
         """Condition c's demonstration (iLQG by continuation, `visuomotor.demonstrations`)."""

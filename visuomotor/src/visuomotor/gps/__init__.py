@@ -4,7 +4,8 @@ The pieces of BADMM GPS (Section 4, Appendix A.1 of the paper): the dual step, t
 schedule, the trajectory step's cost (Lagrangian term and KL to the policy; solved by
 `trajopt.optimize_augmented`), and the policy's linearisation around the samples with
 its GMM prior; what the network observes (`PolicyInputs`: the state, or the robot's
-configuration and a camera image). The policy itself is in `visuomotor.policy`, the
+configuration and a camera image, or the state with the target) and the network alone on
+a condition (`network_rollout`). The policy itself is in `visuomotor.policy`, the
 loops that use these in `visuomotor.algorithms`.
 """
 
@@ -19,6 +20,7 @@ from visuomotor.gps.badmm import (
 from visuomotor.gps.linearize import linearize_policy
 from visuomotor.gps.observations import PolicyInputs
 from visuomotor.gps.policy_prior import PolicyPrior
+from visuomotor.gps.rollouts import compiled_mean, network_rollout
 
-__all__ = ["ALPHA", "NU_INITIAL", "PolicyInputs", "PolicyPrior", "dual_cost", "dual_step",
-           "linearize_policy", "trajectory_cost", "update_nu"]
+__all__ = ["ALPHA", "NU_INITIAL", "PolicyInputs", "PolicyPrior", "compiled_mean", "dual_cost",
+           "dual_step", "linearize_policy", "network_rollout", "trajectory_cost", "update_nu"]

@@ -1,7 +1,12 @@
 """What the network sees (its observation o), as opposed to the state x the controllers
 and the dynamics see.
 
-- Full state (the paper's simulated comparisons): o = x.
+- State (the paper's simulated comparisons): o = x.
+- Full state with the target (the full-state network of the visuomotor pipeline's
+  controller pretraining, Section 5.2): o = x with the end-effector points taken
+  relative to the target's points, so the network knows where the target is (the
+  controllers know it implicitly: one per target). The target is the condition's true
+  one in training; the pose-prediction baseline passes a pose estimator's guess.
 - Visuomotor (Section 5): o = [robot configuration; camera image], the configuration
   being the joint angles and velocities (x[:2 nq]) and the image the agent's rendering,
   flattened (`visuomotor.policy.vision.visual_observation`). The target (cube, hole) is
@@ -20,20 +25,35 @@ import numpy as np
 from visuomotor.envs import Observation
 from visuomotor.sampling import SampleBatch
 
+#: The networks of `[gps] network` (see `visuomotor.config.GPSConfig`).
+NETWORKS = ("mlp", "full_state", "visuomotor")
+
 
 @dataclass(frozen=True)
 class PolicyInputs:
-    """o from x (and images): `config_dim` None means o = x."""
+    """o from x (and images or the target). `config_dim` None means o = x.
+
+    With `target_points` > 0 (and no image): o = x, its coordinates
+    [config_dim, config_dim + target_points) (the ee points) minus the target's points.
+    """
 
     config_dim: int | None = None
     image_size: int | None = None
+    target_points: int = 0
 
     @property
     def visual(self) -> bool:
         return self.image_size is not None
 
-    def of_batch(self, batch: SampleBatch) -> np.ndarray:
-        """o of every step of every sample: (N, T, dO), float32 for images."""
+    @property
+    def needs_target(self) -> bool:
+        return self.target_points > 0
+
+    def of_batch(self, batch: SampleBatch, target: np.ndarray | None = None) -> np.ndarray:
+        """o of every step of every sample: (N, T, dO), float32 for images; `target`
+        the condition's target points (target_points,) where `needs_target`."""
+        if self.needs_target:
+            return self._relative(batch.x, target)
         if not self.visual:
             return batch.x
         if batch.images is None:
@@ -44,8 +64,10 @@ class PolicyInputs:
         return np.concatenate([config, batch.images.reshape(n, horizon, -1)
                                .astype(np.float32)], axis=-1)
 
-    def of_observation(self, obs: Observation) -> np.ndarray:
+    def of_observation(self, obs: Observation, target: np.ndarray | None = None) -> np.ndarray:
         """o of one observation (dO,)."""
+        if self.needs_target:
+            return self._relative(obs.x, target)
         if not self.visual:
             return obs.x
         if obs.image is None:
@@ -53,3 +75,26 @@ class PolicyInputs:
                              "with image_size")
         return np.concatenate([np.asarray(obs.x[:self.config_dim], np.float32),
                                obs.image.reshape(-1).astype(np.float32)])
+
+    def _relative(self, x: np.ndarray, target: np.ndarray | None) -> np.ndarray:
+        if target is None or np.shape(target) != (self.target_points,):
+            raise ValueError(f"this network sees the end-effector points relative to the "
+                             f"target: pass the target's {self.target_points} coordinates, "
+                             f"not {None if target is None else np.shape(target)}")
+        o = np.array(x, dtype=np.float64, copy=True)
+        o[..., self.config_dim:self.config_dim + self.target_points] -= target
+        return o
+
+
+def policy_inputs(config, task) -> PolicyInputs:
+    """What `config.gps.network` sees on `task`."""
+    network = config.gps.network
+    if network == "visuomotor":
+        return PolicyInputs(config_dim=2 * task.nq, image_size=config.gps.image_size)
+    if network == "full_state":
+        if not task.ee_in_state or task.hole_body is None:
+            raise ValueError(f"gps.network = 'full_state' needs a task with a target and "
+                             f"its end-effector points in the state; {task.name!r} has "
+                             f"not. Fix: use network = 'mlp'.")
+        return PolicyInputs(config_dim=2 * task.nq, target_points=3 * task.num_points)
+    return PolicyInputs()

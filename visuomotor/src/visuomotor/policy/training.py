@@ -86,11 +86,13 @@ def _trainer(graphdef: nnx.GraphDef, settings: TrainingSettings, scan: bool = Tr
 
 
 def fit(policy: GaussianPolicy, observations: jax.Array, target_mean: jax.Array,
-        target_precision: jax.Array, settings: TrainingSettings | None = None) -> np.ndarray:
+        target_precision: jax.Array, settings: TrainingSettings | None = None, *,
+        trainable: nnx.filterlib.Filter = nnx.Param) -> np.ndarray:
     """Train `policy.mean` on the pairs (M, ...) in place; returns the loss of each step.
 
     The first call also fixes the policy's input normalisation from these observations.
-    Each call starts Adam afresh, as the authors' code does at every iteration.
+    Each call starts Adam afresh, as the authors' code does at every iteration. Only the
+    parameters `trainable` selects change (e.g. the fully connected layers alone).
     """
     s = settings or TrainingSettings()
     obs = jnp.asarray(observations, jnp.float32)
@@ -106,7 +108,9 @@ def fit(policy: GaussianPolicy, observations: jax.Array, target_mean: jax.Array,
     rng = np.random.default_rng(s.seed)
     batches = (np.broadcast_to(np.arange(m), (s.steps, m)) if batch == m else
                np.stack([rng.choice(m, size=batch, replace=False) for _ in range(s.steps)]))
-    graphdef, params, rest = nnx.split(policy, nnx.Param, ...)
+    graphdef, params, rest = nnx.split(policy, trainable, ...)
+    if not jax.tree.leaves(params):
+        raise ValueError(f"no parameters of the policy match trainable={trainable!r}")
     trainer = _trainer(graphdef, s, scan=not policy.has_convolutions)
     params, losses = trainer(params, rest, obs, mean, precision, jnp.asarray(batches))
     nnx.update(policy, params)
