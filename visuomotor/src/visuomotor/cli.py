@@ -276,7 +276,7 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
 
     from visuomotor import envs
     from visuomotor import pose_pretraining as pp
-    from visuomotor.policy.vision import HEADS, parameter_count
+    from visuomotor.policy.vision import HEADS, MIN_IMAGE_SIZE, parameter_count
     from visuomotor.viz import feature_point_figure, plot_pose_errors
 
     heads = list(HEADS) if args.heads == "all" else [h.strip() for h in args.heads.split(",")]
@@ -291,8 +291,9 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
         problems.append("--images must be at least 10 (a fifth is held out)")
     if args.steps < 1:
         problems.append("--steps must be at least 1")
-    if args.image_size < 25:
-        problems.append("--image-size must be at least 25 (the convolutions need it)")
+    if args.image_size < MIN_IMAGE_SIZE:
+        problems.append(f"--image-size must be at least {MIN_IMAGE_SIZE} (the convolutions "
+                        "need it)")
     if problems:
         for p in problems:
             print(f"visuomotor: error: {p}", file=sys.stderr)

@@ -27,6 +27,7 @@ import optax
 from flax import nnx
 
 from visuomotor.envs import Condition, Task
+from visuomotor.policy.flat_state import fill, flat_arrays
 from visuomotor.policy.vision import PoseRegressor
 
 
@@ -109,7 +110,7 @@ class PoseModel:
         spec = {"image_size": trunk.image_size, "head": trunk.head,
                 "pose_dim": int(self.pose_mean.shape[0]),
                 "filters": [c.out_features for c in trunk.convs]}
-        np.savez(path, **_flat_arrays(self.regressor), __pose_mean__=self.pose_mean,
+        np.savez(path, **flat_arrays(self.regressor), __pose_mean__=self.pose_mean,
                  __pose_scale__=self.pose_scale, __losses__=self.losses,
                  __spec__=np.array(json.dumps(spec)))
 
@@ -131,7 +132,7 @@ class PoseModel:
                                   filters=tuple(spec["filters"]), rngs=nnx.Rngs(0))
         model = cls(regressor, data.pop("__pose_mean__"), data.pop("__pose_scale__"),
                     data.pop("__losses__"))
-        _fill(regressor, data, path)
+        fill(regressor, data, path, "run visuomotor pretrain-pose again with this version")
         return model
 
     def predict(self, images: np.ndarray, batch: int = 100) -> np.ndarray:
@@ -140,30 +141,6 @@ class PoseModel:
         out = [np.asarray(_apply(graphdef)(state, jnp.asarray(images[i:i + batch])))
                for i in range(0, len(images), batch)]
         return np.concatenate(out) * self.pose_scale + self.pose_mean
-
-
-def _flat_arrays(module: nnx.Module) -> dict[str, np.ndarray]:
-    flat = nnx.traversals.flatten_mapping(nnx.to_pure_dict(nnx.state(module)))
-    return {"/".join(map(str, k)): np.asarray(v) for k, v in flat.items()}
-
-
-def _fill(module: nnx.Module, arrays: dict[str, np.ndarray], source) -> None:
-    """Set `module`'s state from `_flat_arrays` output (the same architecture)."""
-    expected = _flat_arrays(module)
-    if set(expected) != set(arrays):
-        raise ValueError(f"{source}: holds {sorted(set(arrays) ^ set(expected))[:4]} that "
-                         "this architecture does not (or lacks them). Fix: build it with "
-                         "the same head, image size and filters.")
-    for key, value in arrays.items():
-        if expected[key].shape != value.shape:
-            raise ValueError(f"{source}: {key} has shape {value.shape}, this architecture "
-                             f"{expected[key].shape}. Fix: use the same image size.")
-    pure = nnx.traversals.unflatten_mapping({
-        tuple(int(k) if k.isdigit() else k for k in key.split("/")): jnp.asarray(value)
-        for key, value in arrays.items()})
-    state = nnx.state(module)
-    nnx.replace_by_pure_dict(state, pure)
-    nnx.update(module, state)
 
 
 def load_pretrained_vision(policy, path) -> PoseModel:
@@ -176,7 +153,7 @@ def load_pretrained_vision(policy, path) -> PoseModel:
                          f"head {pretrained.head!r}, the policy has {trunk.image_size} px "
                          f"and {trunk.head!r}. Fix: pretrain with the policy's image size "
                          "and head (visuomotor pretrain-pose --image-size ... --heads ...).")
-    _fill(trunk, _flat_arrays(pretrained), path)
+    fill(trunk, flat_arrays(pretrained), path, "pretrain with the policy's filters")
     return model
 
 

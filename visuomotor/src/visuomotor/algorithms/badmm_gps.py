@@ -45,6 +45,7 @@ from visuomotor.envs import Observation, Task
 from visuomotor.gps.observations import NETWORKS, policy_inputs
 from visuomotor.policy import (
     HEADS,
+    MIN_IMAGE_SIZE,
     GaussianPolicy,
     TrainingSettings,
     covariance_from_precisions,
@@ -110,9 +111,9 @@ class BADMMGPS(TrajectoryOptimization):
             return None
         if g.head not in HEADS:
             raise ValueError(f"gps.head {g.head!r}: choose one of {', '.join(HEADS)}")
-        if g.image_size < 25:
+        if g.image_size < MIN_IMAGE_SIZE:
             raise ValueError(f"gps.image_size = {g.image_size}: the convolutions need at "
-                             "least 25 pixels a side")
+                             f"least {MIN_IMAGE_SIZE} pixels a side")
         return (g.image_size, g.image_size)
 
     def initial_state(self) -> GPSState:

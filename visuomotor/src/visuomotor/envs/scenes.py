@@ -48,7 +48,7 @@ class SceneSetter:
         m.geom_rgba[:] = self._rgba
         m.light_diffuse[:] = self._light_diffuse
         m.light_dir[:] = self._light_dir
-        if scene != "plain" and scene != "lighting" and not self._clutter.any():
+        if scene in ("clutter", "colours") and not self._clutter.any():
             raise ValueError(f"scene {scene!r} needs clutter_* geoms in the model")
         if scene == "clutter":
             m.geom_rgba[self._clutter & ~self._mat, 3] = 1.0

@@ -7,10 +7,17 @@ the visuomotor spatial-softmax network (Section 5.1).
 from visuomotor.policy.gaussian import GaussianPolicy, covariance_from_precisions
 from visuomotor.policy.networks import MLP
 from visuomotor.policy.training import TrainingSettings, fit, weighted_loss
-from visuomotor.policy.vision import HEADS, PoseRegressor, SpatialSoftmax, VisuomotorNetwork
+from visuomotor.policy.vision import (
+    HEADS,
+    MIN_IMAGE_SIZE,
+    PoseRegressor,
+    SpatialSoftmax,
+    VisuomotorNetwork,
+)
 
 __all__ = [
     "HEADS",
+    "MIN_IMAGE_SIZE",
     "MLP",
     "GaussianPolicy",
     "PoseRegressor",

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
+from visuomotor.policy.flat_state import fill, flat_arrays
 from visuomotor.policy.networks import MLP
 
 
@@ -116,25 +117,13 @@ class GaussianPolicy(nnx.Module):
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the policy's state (and, for MLPs, how to rebuild it) to an `.npz` file."""
-        arrays = {key: np.asarray(value) for key, value in _flat_state(self).items()}
-        np.savez(path, **arrays, __spec__=np.array(self.spec))
+        np.savez(path, **flat_arrays(self), __spec__=np.array(self.spec))
 
     def load_state(self, path: str | os.PathLike[str]) -> None:
         """Fill this policy (of the same architecture) from a file written by `save`."""
         with np.load(path) as data:
             flat = {key: data[key] for key in data.files if key != "__spec__"}
-        expected = set(_flat_state(self))
-        if expected != set(flat):
-            raise ValueError(f"{path}: holds {sorted(set(flat) ^ expected)[:5]} that this "
-                             "policy's architecture does not (or lacks them). Fix: load it "
-                             "into a policy built with the same network.")
-        # Keys are paths like "network/layers/0/kernel": list indices back to ints.
-        pure = nnx.traversals.unflatten_mapping({
-            tuple(int(k) if k.isdigit() else k for k in key.split("/")): jnp.asarray(value)
-            for key, value in flat.items()})
-        state = nnx.state(self)
-        nnx.replace_by_pure_dict(state, pure)
-        nnx.update(self, state)
+        fill(self, flat, path, "load it into a policy built with the same network.")
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GaussianPolicy:
@@ -155,12 +144,6 @@ class GaussianPolicy(nnx.Module):
                              "yourself and call load_state(path).")
         policy.load_state(path)
         return policy
-
-
-def _flat_state(module: nnx.Module) -> dict[str, Any]:
-    """The module's state as {"network/layers/0/kernel": array, ...}."""
-    flat = nnx.traversals.flatten_mapping(nnx.to_pure_dict(nnx.state(module)))
-    return {"/".join(map(str, path)): value for path, value in flat.items()}
 
 
 def covariance_from_precisions(precisions: jax.Array) -> jax.Array:

@@ -36,6 +36,8 @@ from flax import nnx
 from visuomotor.policy.networks import MLP
 
 HEADS = ("spatial_softmax", "softmax_fc", "fc", "maxpool_fc")
+#: The smallest image side the three valid convolutions leave 2 x 2 maps of.
+MIN_IMAGE_SIZE = 25
 
 
 def image_coordinates(height: int, width: int) -> tuple[jax.Array, jax.Array]:
@@ -85,9 +87,9 @@ class VisionTrunk(nnx.Module):
         if head not in HEADS:
             raise ValueError(f"head {head!r}: choose one of {', '.join(HEADS)}")
         side = conv_output_size(image_size)
-        if side < 2:
-            raise ValueError(f"image_size {image_size}: the convolutions need at least 25 "
-                             "pixels a side")
+        if image_size < MIN_IMAGE_SIZE:
+            raise ValueError(f"image_size {image_size}: the convolutions need at least "
+                             f"{MIN_IMAGE_SIZE} pixels a side")
         f1, f2, f3 = filters
         conv = dict(padding="VALID", param_dtype=jnp.float32, dtype=jnp.float32, rngs=rngs)
         self.convs = nnx.List([nnx.Conv(3, f1, (7, 7), strides=(2, 2), **conv),
