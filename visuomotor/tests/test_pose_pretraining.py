@@ -65,7 +65,7 @@ def test_the_command_writes_results_plot_and_parameters(tmp_path, capsys):
     out = tmp_path / "pose"
     code = main(["pretrain-pose", "arm7_cube", "--images", "20", "--image-size", "26",
                  "--steps", "3", "--heads", "spatial_softmax,maxpool_fc", "-o", str(out),
-                 "--quiet"])
+                 "--scene-images", "3", "--quiet"])
     assert code == 0
     results = json.loads((out / "results.json").read_text())
     assert set(results["heads"]) == {"spatial_softmax", "maxpool_fc"}
@@ -73,9 +73,20 @@ def test_the_command_writes_results_plot_and_parameters(tmp_path, capsys):
     for head in results["heads"]:
         assert (out / f"pose_{head}.npz").stat().st_size > 1000
         assert results["heads"][head]["test_cm_mean"] > 0
+        # and on held-out images of every distractor scene of the cube's test conditions
+        scenes = results["heads"][head]["scenes_cm"]
+        assert list(scenes) == ["clutter", "colours", "lighting"]
+        assert all(v > 0 for v in scenes.values())
     assert (out / "pose_errors.png").stat().st_size > 1000
     assert (out / "feature_points.png").stat().st_size > 500
     assert "spatial_softmax" in capsys.readouterr().out
+
+
+def test_scene_images_show_the_distractors_at_the_same_poses(task):
+    plain = pp.collect(task, 3, SIZE, seed=5)
+    clutter = pp.collect(task, 3, SIZE, seed=5, scene="clutter")
+    np.testing.assert_array_equal(plain.poses, clutter.poses)
+    assert np.abs(plain.images.astype(int) - clutter.images).max() > 50
 
 
 def test_the_command_refuses_bad_options_with_the_fix(tmp_path, capsys):

@@ -125,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     pose.add_argument("--heads", default="all",
                       help="comma-separated heads, or all (default: all of "
                       "spatial_softmax, softmax_fc, fc, maxpool_fc)")
+    pose.add_argument("--scene-images", type=int, default=100,
+                      help="held-out images in each distractor scene of the task's test "
+                      "conditions, never trained on (default: 100; 0: none)")
     pose.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     pose.add_argument("--output", "-o", type=Path,
                       help="folder to write (default: runs/pose_<task>)")
@@ -287,6 +290,8 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
                         f"{', '.join(HEADS)} or all")
     if args.task not in envs.names():
         problems.append(f"task {args.task!r}: choose one of {', '.join(envs.names())}")
+    if args.scene_images < 0:
+        problems.append("--scene-images must be 0 or more")
     if args.images < 10:
         problems.append("--images must be at least 10 (a fifth is held out)")
     if args.steps < 1:
@@ -310,10 +315,19 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
         data = pp.collect(task, args.images, args.image_size, seed=args.seed,
                           progress=lambda i: bar.update())
     train_data, test_data = data.split(0.2)
+    # Held-out images in each distractor scene of the task's test conditions (never
+    # trained on): how the heads generalise, the point of the spatial softmax.
+    scenes = list(dict.fromkeys(c.scene for c in task.test_conditions if c.scene != "plain"))
+    scene_data = {}
+    if args.scene_images:
+        for k, scene in enumerate(scenes):
+            scene_data[scene] = pp.collect(task, args.scene_images, args.image_size,
+                                           seed=args.seed + 1 + k, scene=scene)
     guess = np.linalg.norm((test_data.poses - train_data.poses.mean(axis=0))
                            .reshape(len(test_data), -1, 3), axis=-1).mean()
     results = {"task": args.task, "images": args.images, "image_size": args.image_size,
                "steps": args.steps, "seed": args.seed, "test_images": len(test_data),
+               "scene_images": args.scene_images if scene_data else 0,
                "mean_guess_cm": 100 * float(guess), "heads": {}}
     for head in heads:
         start = time.perf_counter()
@@ -333,9 +347,13 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
             "test_cm_std": 100 * float(test_err.std()),
             "train_cm_mean": 100 * float(train_err.mean()),
             "parameters": parameter_count(model.regressor),
+            "scenes_cm": {scene: 100 * float(pp.point_errors(model, d).mean())
+                          for scene, d in scene_data.items()},
             "seconds": time.perf_counter() - start}
+        in_scenes = "".join(f", {s} {v:.2f}" for s, v in
+                            results["heads"][head]["scenes_cm"].items())
         print(f"{head:16s} test {100 * test_err.mean():.2f} +- {100 * test_err.std():.2f} cm"
-              f"  (train {100 * train_err.mean():.2f} cm)", flush=True)
+              f"  (train {100 * train_err.mean():.2f} cm{in_scenes})", flush=True)
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     plot_pose_errors(results, out / "pose_errors.png")
     print(f"{out}: results.json, pose_errors.png; guessing the mean pose: "

@@ -53,24 +53,26 @@ class PoseData:
 
 
 def random_target_conditions(task: Task, n: int, seed: int = 0,
-                             arm_noise: float = 0.15) -> list[Condition]:
+                             arm_noise: float = 0.15, scene: str = "plain") -> list[Condition]:
     """`n` conditions with the target uniform over the box its training positions span
-    and the arm at its start plus uniform noise of +-`arm_noise` rad per joint."""
+    and the arm at its start plus uniform noise of +-`arm_noise` rad per joint, in
+    `scene` (`visuomotor.envs.scenes`)."""
     rng = np.random.default_rng(seed)
     holes = np.array([c.hole_pos for c in task.conditions])
     low, high = holes.min(axis=0), holes.max(axis=0)
     start = np.asarray(task.conditions[0].init_qpos)
     return [dataclasses.replace(task.conditions[0], hole_pos=tuple(rng.uniform(low, high)),
                                 init_qpos=tuple(start + rng.uniform(-arm_noise, arm_noise,
-                                                                    start.shape)))
+                                                                    start.shape)),
+                                scene=scene)
             for _ in range(n)]
 
 
 def collect(task: Task, n: int, image_size: int, seed: int = 0, arm_noise: float = 0.15,
-            progress: Callable[[int], None] | None = None) -> PoseData:
-    """`n` rendered images of random target poses (`random_target_conditions`) and the
-    target's points in each; `progress(i)` after each image."""
-    conditions = random_target_conditions(task, n, seed, arm_noise)
+            progress: Callable[[int], None] | None = None, scene: str = "plain") -> PoseData:
+    """`n` rendered images of random target poses (`random_target_conditions`, in
+    `scene`) and the target's points in each; `progress(i)` after each image."""
+    conditions = random_target_conditions(task, n, seed, arm_noise, scene)
     sampler = task.replace(conditions=tuple(conditions), test_conditions=())
     agent = sampler.make_agent(image_size=(image_size, image_size))
     images = np.empty((n, image_size, image_size, 3), np.uint8)

@@ -89,11 +89,20 @@ def plot_pose_errors(results: dict[str, Any], path: str | Path) -> None:
     heads = list(results["heads"])
     means = [results["heads"][h]["test_cm_mean"] for h in heads]
     stds = [results["heads"][h]["test_cm_std"] for h in heads]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.bar(range(len(heads)), means, yerr=stds, capsize=4, color="tab:blue", alpha=0.8)
+    scenes = list(results["heads"][heads[0]].get("scenes_cm", {}))
+    width = 0.8 / (1 + len(scenes))
+    fig, ax = plt.subplots(figsize=(6 + len(scenes), 3.5))
+    ax.bar(np.arange(len(heads)) - (len(scenes)) * width / 2, means, width, yerr=stds,
+           capsize=4, color="tab:blue", alpha=0.8, label="held out")
+    for k, scene in enumerate(scenes):  # held-out images with distractors, never trained on
+        ax.bar(np.arange(len(heads)) + (k + 1 - len(scenes) / 2) * width,
+               [results["heads"][h]["scenes_cm"][scene] for h in heads], width,
+               alpha=0.8, label=f"held out, {scene}")
     ax.axhline(results["mean_guess_cm"], color="k", ls="--", lw=1, label="mean pose")
     ax.set_xticks(range(len(heads)), [h.replace("_", " ") for h in heads])
     ax.set_ylabel("held-out error of the target's points (cm)")
+    if scenes:  # errors in the distractor scenes can be ten times the plain ones
+        ax.set_yscale("log")
     ax.set_title(f"pose regression, {results['task']}, {results['images']} images of "
                  f"{results['image_size']} px", fontsize=9)
     ax.legend(fontsize=8)
