@@ -3,7 +3,7 @@ PYTHON ?= python3
 UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 CARGO_MANIFEST := capeval/Cargo.toml
 
-.PHONY: help bootstrap sync test test-rust test-python lint capeval-serve capeval-demo visuomotor-demo bench clean
+.PHONY: help bootstrap sync test test-rust test-python lint capeval-serve capeval-demo visuomotor-demo visuomotor-cube bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -36,6 +36,11 @@ capeval-demo: sync  ## score the official fakecap sample (1,000 val2014 images)
 
 visuomotor-demo: sync  ## learn 2D peg insertion controllers; writes runs/peg2d/
 	MUJOCO_GL=egl $(UV) run --no-sync visuomotor train visuomotor/experiments/peg2d.toml
+
+visuomotor-cube: sync  ## the visuomotor cube experiment, all phases and baselines; writes runs/cube_pipeline/
+	MUJOCO_GL=egl $(UV) run --no-sync visuomotor pipeline \
+	    visuomotor/experiments/cube_controllers.toml visuomotor/experiments/cube_full_state.toml \
+	    visuomotor/experiments/cube_end_to_end.toml --out runs/cube_pipeline
 
 bench: sync  ## capeval vs pycocoevalcap side by side (METEOR too); visuomotor iterations, Ray sampling
 	$(UV) run --no-sync python capeval/benches/bench_evaluate.py
