@@ -11,6 +11,7 @@ from visuomotor.policy import (
     GaussianPolicy,
     TrainingSettings,
     covariance_from_precisions,
+    dataset_loss,
     fit,
     weighted_loss,
 )
@@ -53,6 +54,17 @@ def test_supervised_step_reaches_the_closed_form_optimum_of_a_linear_policy():
     assert losses[0] > 10 * optimum  # it had somewhere to go
     assert final >= optimum * (1 - 1e-5)  # nothing beats the optimum (float32 aside)
     assert final <= optimum * (1 + 1e-4)
+
+
+def test_the_loss_over_a_dataset_in_batches_is_the_loss_over_all_pairs():
+    obs, targets, precisions = _pairs()
+    policy = GaussianPolicy.mlp(4, 2, hidden=(8,), seed=1)
+    whole = float(weighted_loss(policy, jnp.asarray(obs), jnp.asarray(targets),
+                                jnp.asarray(precisions)))
+    assert len(obs) % 7 != 0  # a short last batch
+    batched = dataset_loss(policy, jnp.asarray(obs), jnp.asarray(targets),
+                           jnp.asarray(precisions), batch=7)
+    assert batched == pytest.approx(whole, rel=1e-5)
 
 
 def test_precisions_weight_the_fit():

@@ -49,8 +49,8 @@ from visuomotor.policy import (
     GaussianPolicy,
     TrainingSettings,
     covariance_from_precisions,
+    dataset_loss,
     fit,
-    weighted_loss,
 )
 from visuomotor.pose_pretraining import load_pretrained_vision
 
@@ -270,8 +270,12 @@ class BADMMGPS(TrajectoryOptimization):
         graphdef, params = nnx.split(policy)
         compiled = gps.compiled_mean(graphdef)  # (eager calls of a CNN cost seconds each)
 
-        def policy_mean(observations):
-            return compiled(params, observations).astype(jnp.float64)
+        def policy_mean(observations, batch=500):
+            # 500 at a time: a CNN on thousands of images at once needs gigabytes.
+            flat = observations.reshape(-1, observations.shape[-1])
+            out = jnp.concatenate([compiled(params, flat[i:i + batch])
+                                   for i in range(0, len(flat), batch)])
+            return out.reshape(*observations.shape[:-1], -1).astype(jnp.float64)
 
         mean = policy_mean(self._observations[c])
         niw = None
@@ -299,13 +303,13 @@ class BADMMGPS(TrajectoryOptimization):
                               .reshape(-1, *precision.shape[1:]))
         pairs = (jnp.asarray(np.concatenate(obs)), jnp.asarray(np.concatenate(targets)),
                  jnp.asarray(np.concatenate(precisions)))
-        before = float(weighted_loss(policy, *pairs)) if bool(policy.normalized.get_value()) \
+        before = dataset_loss(policy, *pairs) if bool(policy.normalized.get_value()) \
             else float("nan")  # (a first fit sets the normalisation: no "before" yet)
         frozen = state.iteration < self.config.gps.frozen_vision_iterations
         fit(policy, *pairs, self.training, trainable=FULLY_CONNECTED if frozen else nnx.Param)
         policy.cov.set_value(covariance_from_precisions(pairs[2]))
         state.policy_steps += 1
-        return before, float(weighted_loss(policy, *pairs))
+        return before, dataset_loss(policy, *pairs)
 
     def _target(self, task: Task, c: int) -> np.ndarray | None:
         """Condition c's target points, where the network sees them."""

@@ -6,7 +6,7 @@ the visuomotor spatial-softmax network (Section 5.1).
 
 from visuomotor.policy.gaussian import GaussianPolicy, covariance_from_precisions
 from visuomotor.policy.networks import MLP
-from visuomotor.policy.training import TrainingSettings, fit, weighted_loss
+from visuomotor.policy.training import TrainingSettings, dataset_loss, fit, weighted_loss
 from visuomotor.policy.vision import (
     HEADS,
     MIN_IMAGE_SIZE,
@@ -25,6 +25,7 @@ __all__ = [
     "TrainingSettings",
     "VisuomotorNetwork",
     "covariance_from_precisions",
+    "dataset_loss",
     "fit",
     "weighted_loss",
 ]

@@ -41,6 +41,24 @@ def weighted_loss(policy: GaussianPolicy, observations: jax.Array, target_mean: 
                                      d))
 
 
+def dataset_loss(policy: GaussianPolicy, observations: jax.Array, target_mean: jax.Array,
+                 target_precision: jax.Array, batch: int = 500) -> float:
+    """`weighted_loss` over all pairs, compiled and `batch` pairs at a time: an eager
+    call on a visuomotor batch of 4,500 images peaked at 20 GB and took 42 s."""
+    graphdef, state = nnx.split(policy)
+    loss = _compiled_loss(graphdef)
+    m = observations.shape[0]
+    total = sum(float(loss(state, observations[i:i + batch], target_mean[i:i + batch],
+                           target_precision[i:i + batch])) * min(batch, m - i)
+                for i in range(0, m, batch))
+    return total / m
+
+
+@functools.cache
+def _compiled_loss(graphdef: nnx.GraphDef):
+    return jax.jit(lambda state, *pairs: weighted_loss(nnx.merge(graphdef, state), *pairs))
+
+
 def _optimizer(settings: TrainingSettings) -> optax.GradientTransformation:
     # L2 decay added to the gradient before Adam: the same as 1/2 wd |w|^2 in the loss.
     return optax.chain(optax.add_decayed_weights(settings.weight_decay),
