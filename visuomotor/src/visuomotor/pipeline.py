@@ -52,10 +52,12 @@ METHODS = ("end_to_end", "pose_features", "pose_prediction")
 
 @dataclass(frozen=True)
 class PoseSettings:
-    """Phase 1: images rendered (a fifth held out) and Adam steps."""
+    """Phase 1: images rendered (a fifth held out), Adam steps, and held-out images in
+    each distractor scene (scored, never trained on)."""
 
     images: int = 1000
     steps: int = 2000
+    scene_images: int = 100
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,7 @@ def _pretrain_pose(pipeline: Pipeline, progress: bool) -> None:
     g = last.gps
     argv = ["pretrain-pose", last.task, "--images", str(pipeline.pose.images),
             "--steps", str(pipeline.pose.steps), "--image-size", str(g.image_size),
+            "--scene-images", str(pipeline.pose.scene_images),
             "--heads", g.head, "--seed", str(last.seed),
             "-o", str(pipeline.pose_dir)]
     if not progress:
