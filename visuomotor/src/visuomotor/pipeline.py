@@ -127,24 +127,19 @@ def run_pipeline(pipeline: Pipeline, *, progress: bool = True,
     from visuomotor.train import train
 
     pipeline.out.mkdir(parents=True, exist_ok=True)
-    seconds = {}
-    start = time.perf_counter()
     if not pipeline.pose_model_path.exists():
         log(f"phase 1: pose pretraining -> {pipeline.pose_dir}")
         _pretrain_pose(pipeline, progress)
-    seconds["pose"] = time.perf_counter() - start
     for phase, config in pipeline.configs().items():
         run_path = pipeline.out / phase
         state = Run(run_path).load_checkpoint() if (run_path / "checkpoint.pkl").exists() \
             else None
-        t = time.perf_counter()
         if state is None or state.iteration < config.algorithm.iterations:
             log(f"{phase}: {config.algorithm.iterations} iterations -> {run_path}")
             train(config, pipeline.out, resume=state is not None, progress=progress,
                   video=False)
-        seconds[phase] = time.perf_counter() - t
     log("evaluating every network alone")
-    return report(pipeline, seconds)
+    return report(pipeline)
 
 
 def _pretrain_pose(pipeline: Pipeline, progress: bool) -> None:
@@ -205,9 +200,24 @@ def trials(pipeline: Pipeline) -> list[dict[str, Any]]:
     return rows
 
 
-def report(pipeline: Pipeline, seconds: dict[str, float] | None = None) -> dict[str, Any]:
+def phase_seconds(pipeline: Pipeline) -> dict[str, float]:
+    """Compute time of each phase from what it wrote (so a resumed or skipped phase
+    still counts what it took): the pose heads' training and every run's iterations."""
+    seconds = {}
+    pose = pipeline.pose_dir / "results.json"
+    if pose.exists():
+        seconds["pose"] = sum(h["seconds"] for h in json.loads(pose.read_text())["heads"]
+                              .values())
+    for name in pipeline.configs():
+        metrics = Run(pipeline.out / name).metrics()
+        seconds[name] = metrics[-1]["wall_time"] if metrics else 0.0
+    return seconds
+
+
+def report(pipeline: Pipeline) -> dict[str, Any]:
     """Evaluate every method and write results.json, results.md, success.png,
     learning_curves.png and the feature-point figures to `out`."""
+    start = time.perf_counter()
     results = evaluate_methods(pipeline)
     task = envs.make(pipeline.phases[-1].task, **pipeline.phases[-1].task_options)
     table = {m: success_by_group(results[m]) for m in METHODS}
@@ -217,11 +227,9 @@ def report(pipeline: Pipeline, seconds: dict[str, float] | None = None) -> dict[
         "success": {m: {g: {"successes": w, "conditions": n} for g, (w, n) in t.items()}
                     for m, t in table.items()},
         "conditions": {m: [dataclasses.asdict(r) for r in rs] for m, rs in results.items()},
-        "trials": trials(pipeline), "seconds": seconds or {}}
+        "trials": trials(pipeline), "seconds": phase_seconds(pipeline)}
     if pipeline.pose_dir.joinpath("results.json").exists():
         summary["pose"] = json.loads(pipeline.pose_dir.joinpath("results.json").read_text())
-    (pipeline.out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (pipeline.out / "results.md").write_text(markdown(summary))
     viz.plot_success(table, pipeline.out / "success.png",
                      title=f"{task.name}: the network alone, {summary['image_size']} px")
     viz.policy_success_curves(
@@ -229,6 +237,9 @@ def report(pipeline: Pipeline, seconds: dict[str, float] | None = None) -> dict[
         pipeline.out / "learning_curves.png", task.success_threshold,
         branches=len(pipeline.phases) - 1)
     write_feature_point_figures(pipeline, task)
+    summary["seconds"]["report"] = time.perf_counter() - start
+    (pipeline.out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (pipeline.out / "results.md").write_text(markdown(summary))
     return summary
 
 
@@ -247,8 +258,10 @@ def markdown(summary: dict[str, Any]) -> str:
     lines += [f"| {r['phase'].replace('_', ' ')} | {r['iterations']} | {r['trials']} |"
               for r in summary["trials"]]
     if summary.get("seconds"):
-        lines += ["", "Seconds per phase: " + ", ".join(
-            f"{k.replace('_', ' ')} {v:.0f}" for k, v in summary["seconds"].items())]
+        lines += ["", "Compute seconds per phase (pose: the heads' training; runs: their "
+                  "iterations): " + ", ".join(f"{k.replace('_', ' ')} {v:.0f}"
+                                             for k, v in summary["seconds"].items())
+                  + f"; total {sum(summary['seconds'].values()) / 3600:.2f} h"]
     return "\n".join(lines) + "\n"
 
 
