@@ -93,11 +93,11 @@ def plot_pose_errors(results: dict[str, Any], path: str | Path) -> None:
     width = 0.8 / (1 + len(scenes))
     fig, ax = plt.subplots(figsize=(6 + len(scenes), 3.5))
     ax.bar(np.arange(len(heads)) - (len(scenes)) * width / 2, means, width, yerr=stds,
-           capsize=4, color="tab:blue", alpha=0.8, label="held out")
+           capsize=4, color="C0", alpha=0.8, label="held out")
     for k, scene in enumerate(scenes):  # held-out images with distractors, never trained on
         ax.bar(np.arange(len(heads)) + (k + 1 - len(scenes) / 2) * width,
                [results["heads"][h]["scenes_cm"][scene] for h in heads], width,
-               alpha=0.8, label=f"held out, {scene}")
+               color=f"C{k + 1}", alpha=0.8, label=f"held out, {scene}")
     ax.axhline(results["mean_guess_cm"], color="k", ls="--", lw=1, label="mean pose")
     ax.set_xticks(range(len(heads)), [h.replace("_", " ") for h in heads])
     ax.set_ylabel("held-out error of the target's points (cm)")
