@@ -86,11 +86,8 @@ def evaluate_network(policy, task: Task, inputs, *, target_of=None,
     `target_of(obs, task, c)` gives the target points a full-state network sees (default:
     the condition's true ones); `image_size` makes the agents render (a visuomotor
     network, or a pose estimator in `target_of`)."""
-    from visuomotor.gps import network_rollout
+    from visuomotor.gps import network_alone
 
-    if target_of is None:
-        def target_of(obs, split, c):
-            return split.target(c)[:inputs.target_points] if inputs.needs_target else None
     size = None if image_size is None else (image_size, image_size)
     splits = [(task, ["train"] * task.num_conditions)]
     if task.test_conditions:
@@ -100,10 +97,9 @@ def evaluate_network(policy, task: Task, inputs, *, target_of=None,
         agent = split.make_agent(image_size=size)
         try:
             for c, group in enumerate(groups):
-                out = network_rollout(policy, agent, c, inputs,
-                                      lambda obs, split=split, c=c: target_of(obs, split, c))
-                last = Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
-                                   condition=c)
+                sees = None if target_of is None else (
+                    lambda obs, split=split, c=c: target_of(obs, split, c))
+                last = network_alone(policy, agent, c, inputs, split, sees)
                 results.append(NetworkResult(group, c, split.distance(last),
                                              split.success(last)))
         finally:

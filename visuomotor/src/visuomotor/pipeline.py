@@ -44,6 +44,7 @@ from visuomotor.evaluation import (
 )
 from visuomotor.gps import network_rollout
 from visuomotor.gps.observations import policy_inputs
+from visuomotor.policy import GaussianPolicy
 from visuomotor.runs import Run
 
 #: The methods compared, in the order of the paper's Figure 9.
@@ -180,11 +181,13 @@ def evaluate_methods(pipeline: Pipeline) -> dict[str, list[NetworkResult]]:
 
 
 def _final_policy(run_path: Path):
-    state = Run(run_path).load_checkpoint()
-    if state is None or getattr(state, "policy", None) is None:
-        raise FileNotFoundError(f"{run_path}: no trained network (checkpoint.pkl). Fix: "
-                                "run the pipeline's training phases first.")
-    return state.policy
+    """The run's network as of its last iteration (policy.npz: a few hundred kB, where
+    the checkpoint holds the samples' images too)."""
+    path = run_path / "policy.npz"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no trained network. Fix: run the pipeline's "
+                                "training phases first.")
+    return GaussianPolicy.load(path)
 
 
 def trials(pipeline: Pipeline) -> list[dict[str, Any]]:
@@ -200,14 +203,13 @@ def trials(pipeline: Pipeline) -> list[dict[str, Any]]:
     return rows
 
 
-def phase_seconds(pipeline: Pipeline) -> dict[str, float]:
+def phase_seconds(pipeline: Pipeline, pose: dict[str, Any] | None) -> dict[str, float]:
     """Compute time of each phase from what it wrote (so a resumed or skipped phase
-    still counts what it took): the pose heads' training and every run's iterations."""
+    still counts what it took): the pose heads' training (`pose`: its results.json)
+    and every run's iterations."""
     seconds = {}
-    pose = pipeline.pose_dir / "results.json"
-    if pose.exists():
-        seconds["pose"] = sum(h["seconds"] for h in json.loads(pose.read_text())["heads"]
-                              .values())
+    if pose is not None:
+        seconds["pose"] = sum(h["seconds"] for h in pose["heads"].values())
     for name in pipeline.configs():
         metrics = Run(pipeline.out / name).metrics()
         seconds[name] = metrics[-1]["wall_time"] if metrics else 0.0
@@ -221,15 +223,17 @@ def report(pipeline: Pipeline) -> dict[str, Any]:
     results = evaluate_methods(pipeline)
     task = envs.make(pipeline.phases[-1].task, **pipeline.phases[-1].task_options)
     table = {m: success_by_group(results[m]) for m in METHODS}
+    pose_results = pipeline.pose_dir / "results.json"
+    pose = json.loads(pose_results.read_text()) if pose_results.exists() else None
     summary = {
         "task": task.name, "image_size": pipeline.phases[-1].gps.image_size,
         "success_threshold": task.success_threshold,
         "success": {m: {g: {"successes": w, "conditions": n} for g, (w, n) in t.items()}
                     for m, t in table.items()},
         "conditions": {m: [dataclasses.asdict(r) for r in rs] for m, rs in results.items()},
-        "trials": trials(pipeline), "seconds": phase_seconds(pipeline)}
-    if pipeline.pose_dir.joinpath("results.json").exists():
-        summary["pose"] = json.loads(pipeline.pose_dir.joinpath("results.json").read_text())
+        "trials": trials(pipeline), "seconds": phase_seconds(pipeline, pose)}
+    if pose is not None:
+        summary["pose"] = pose
     viz.plot_success(table, pipeline.out / "success.png",
                      title=f"{task.name}: the network alone, {summary['image_size']} px")
     viz.policy_success_curves(

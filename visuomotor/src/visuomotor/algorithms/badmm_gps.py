@@ -41,7 +41,7 @@ from visuomotor.algorithms.trajectory_only import (
     stage_timer,
 )
 from visuomotor.config import ExperimentConfig
-from visuomotor.envs import Observation, Task
+from visuomotor.envs import Task
 from visuomotor.gps.observations import NETWORKS, policy_inputs
 from visuomotor.policy import (
     HEADS,
@@ -153,7 +153,7 @@ class BADMMGPS(TrajectoryOptimization):
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
             x = jnp.asarray(batch.x)  # the one array every linearisation of c is around
-            observations = self.inputs.of_batch(batch, self._target(self.task, c))
+            observations = self.inputs.of_batch(batch, self.inputs.target(self.task, c))
             self._observations[c] = jnp.asarray(observations)
             if state.policy_priors[c] is not None:
                 state.policy_priors[c].add(batch.x, observations)
@@ -194,12 +194,10 @@ class BADMMGPS(TrajectoryOptimization):
         record["trajopt_failed"] = [r is None for r in results]
 
         t = time.perf_counter()
-        train = [self._network_alone(state.policy, self.agent, c, self.inputs,
-                                     self._target(self.task, c))
+        train = [gps.network_alone(state.policy, self.agent, c, self.inputs, self.task)
                  for c in range(self.task.num_conditions)]
         test = [] if self.test_task is None else [
-            self._network_alone(state.policy, self.test_agent, c, self.inputs,
-                                self._target(self.test_task, c))
+            gps.network_alone(state.policy, self.test_agent, c, self.inputs, self.test_task)
             for c in range(self.test_task.num_conditions)]
         # (held-out observations are measured on the held-out task: its own holes)
         evaluation = {"policy_distance": [self.task.distance(o) for o in train],
@@ -311,18 +309,6 @@ class BADMMGPS(TrajectoryOptimization):
         state.policy_steps += 1
         return before, dataset_loss(policy, *pairs)
 
-    def _target(self, task: Task, c: int) -> np.ndarray | None:
-        """Condition c's target points, where the network sees them."""
-        return task.target(c)[:self.inputs.target_points] if self.inputs.needs_target else None
-
-    @staticmethod
-    def _network_alone(policy: GaussianPolicy, agent, condition: int,
-                       inputs: gps.PolicyInputs, target=None) -> Observation:
-        """The last observation of the network's mean action, without noise (no
-        controller involved), on the agent's condition."""
-        out = gps.network_rollout(policy, agent, condition, inputs, lambda obs: target)
-        return Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
-                           condition=condition)
 
 
 #: The policy step's trainable parameters while the vision layers are frozen.

@@ -20,7 +20,8 @@ from visuomotor.gps.badmm import (
 from visuomotor.gps.linearize import linearize_policy
 from visuomotor.gps.observations import PolicyInputs
 from visuomotor.gps.policy_prior import PolicyPrior
-from visuomotor.gps.rollouts import compiled_mean, network_rollout
+from visuomotor.gps.rollouts import compiled_mean, network_alone, network_rollout
 
 __all__ = ["ALPHA", "NU_INITIAL", "PolicyInputs", "PolicyPrior", "compiled_mean", "dual_cost",
-           "dual_step", "linearize_policy", "network_rollout", "trajectory_cost", "update_nu"]
+           "dual_step", "linearize_policy", "network_alone", "network_rollout", "trajectory_cost",
+           "update_nu"]

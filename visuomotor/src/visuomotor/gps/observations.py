@@ -49,32 +49,34 @@ class PolicyInputs:
     def needs_target(self) -> bool:
         return self.target_points > 0
 
+    def target(self, task, condition: int) -> np.ndarray | None:
+        """The true target points of `task`'s condition as this network sees them (None
+        where it does not)."""
+        return task.target(condition)[:self.target_points] if self.needs_target else None
+
     def of_batch(self, batch: SampleBatch, target: np.ndarray | None = None) -> np.ndarray:
         """o of every step of every sample: (N, T, dO), float32 for images; `target`
         the condition's target points (target_points,) where `needs_target`."""
-        if self.needs_target:
-            return self._relative(batch.x, target)
-        if not self.visual:
-            return batch.x
-        if batch.images is None:
-            raise ValueError("a visuomotor policy needs the samples' camera images: make "
-                             "the agent with image_size (the GPS learner does)")
-        n, horizon = batch.x.shape[:2]
-        config = batch.x[..., :self.config_dim].astype(np.float32)
-        return np.concatenate([config, batch.images.reshape(n, horizon, -1)
-                               .astype(np.float32)], axis=-1)
+        return self._of(batch.x, batch.images, target, "the samples' camera images: make "
+                        "the agent with image_size (the GPS learner does)")
 
     def of_observation(self, obs: Observation, target: np.ndarray | None = None) -> np.ndarray:
         """o of one observation (dO,)."""
+        return self._of(obs.x, obs.image, target, "camera images: make the agent with "
+                        "image_size")
+
+    def _of(self, x: np.ndarray, images: np.ndarray | None, target: np.ndarray | None,
+            missing: str) -> np.ndarray:
+        """o of states x (..., dX) with their images (..., S, S, 3)."""
         if self.needs_target:
-            return self._relative(obs.x, target)
+            return self._relative(x, target)
         if not self.visual:
-            return obs.x
-        if obs.image is None:
-            raise ValueError("a visuomotor policy needs camera images: make the agent "
-                             "with image_size")
-        return np.concatenate([np.asarray(obs.x[:self.config_dim], np.float32),
-                               obs.image.reshape(-1).astype(np.float32)])
+            return x
+        if images is None:
+            raise ValueError(f"a visuomotor policy needs {missing}")
+        flat = np.asarray(images).reshape(*np.shape(x)[:-1], -1)
+        return np.concatenate([np.asarray(x[..., :self.config_dim], np.float32),
+                               flat.astype(np.float32)], axis=-1)
 
     def _relative(self, x: np.ndarray, target: np.ndarray | None) -> np.ndarray:
         if target is None or np.shape(target) != (self.target_points,):

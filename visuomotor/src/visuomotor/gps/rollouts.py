@@ -37,3 +37,19 @@ def network_rollout(policy, agent, condition: int, inputs: PolicyInputs,
                           np.float64)
 
     return rollout(agent, act, condition)
+
+
+def network_alone(policy, agent, condition: int, inputs: PolicyInputs, task,
+                  target_of: Callable[[Observation], np.ndarray | None] | None = None
+                  ) -> Observation:
+    """The last observation of `network_rollout` on `task`'s condition (the agent's
+    task); a full-state network sees the condition's true target unless `target_of`
+    says otherwise."""
+    if target_of is None:
+        target = inputs.target(task, condition)
+
+        def target_of(obs):
+            return target
+    out = network_rollout(policy, agent, condition, inputs, target_of)
+    return Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
+                       condition=condition)
