@@ -31,7 +31,7 @@ def agent(name):
 
 
 def test_registry_lists_the_paper_tasks_with_their_sizes():
-    assert set(envs.names()) == set(EXPECTED) | {"swimmer", "walker", "arm7_cube"}  # (own files)
+    assert set(envs.names()) == set(EXPECTED) | {"swimmer", "walker", "arm7_cube", "octopus"}
     for name, (dX, dU, dE, T, dt) in EXPECTED.items():
         task = envs.make(name)
         assert (task.dX, task.dU, task.dE, task.T, task.dt) == (dX, dU, dE, T, dt)

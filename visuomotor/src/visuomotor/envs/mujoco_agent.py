@@ -50,7 +50,7 @@ class MujocoAgent:
         if m.nq != task.nq or m.nv != task.nq or m.nu != task.nu:
             raise ValueError(
                 f"{task.model_file}: nq {m.nq}, nv {m.nv}, nu {m.nu}; task says nq {task.nq},"
-                f" nu {task.nu} (hinge joints only)"
+                f" nu {task.nu} (one degree of freedom per joint: hinges and slides)"
             )
         m.opt.timestep = task.dt / task.substeps
         self.data = mujoco.MjData(m)
@@ -155,8 +155,11 @@ class MujocoAgent:
     def actuated_state_order(self) -> np.ndarray:
         """Permutation of the state: the actuated joints' positions, then their
         velocities, then the rest (the layout `controllers.initial_controller` assumes;
-        on peg2d the passive wrist is not actuated)."""
+        on peg2d the passive wrist is not actuated). A model with actuators on tendons
+        (the octopus's muscles) has no such pairing: the identity."""
         m, nq, dX = self.model, self.task.nq, self.task.dX
+        if np.any(m.actuator_trntype != mujoco.mjtTrn.mjTRN_JOINT):
+            return np.arange(dX)
         joints = [int(j) for j in m.actuator_trnid[:, 0]]
         pos = [int(m.jnt_qposadr[j]) for j in joints]
         vel = [nq + int(m.jnt_dofadr[j]) for j in joints]
