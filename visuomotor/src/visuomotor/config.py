@@ -110,6 +110,27 @@ class GPSConfig:
 
 
 @dataclass(frozen=True)
+class BaselineConfig:
+    """A prior method of the paper's comparison instead of guided policy search."""
+
+    #: "none" (the learner [gps] names), "cem", "rwr", "reps", "reps_pseudo" (REPS with
+    #: pseudo-samples from fitted linear dynamics) or "pilco".
+    method: str = "none"
+    #: CEM: the fraction of episodes (by total cost) the controller is refitted to.
+    elite_fraction: float = 0.2
+    #: RWR: weights exp(-temperature * cost-to-go / its range over the samples).
+    temperature: float = 10.0
+    #: REPS: KL(new weights || samples) per step, in nats.
+    kl_bound: float = 1.0
+    #: REPS with pseudo-samples: rollouts on the fitted dynamics per iteration.
+    pseudo_samples: int = 500
+    #: The refit's pull toward the previous controller, in samples' worth
+    #: (visuomotor.baselines.weighted_fit), and the variance added to its covariance.
+    ridge: float = 20.0
+    min_variance: float = 1e-6
+
+
+@dataclass(frozen=True)
 class SamplingConfig:
     #: Ray actors running rollouts (one simulator each); 0 samples in this process.
     #: Samples are the same either way (visuomotor.parallel).
@@ -131,6 +152,7 @@ class ExperimentConfig:
     initial_controller: InitialControllerConfig = field(default_factory=InitialControllerConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     gps: GPSConfig = field(default_factory=GPSConfig)
+    baseline: BaselineConfig = field(default_factory=BaselineConfig)
 
     def replace(self, **changes: Any) -> ExperimentConfig:
         return dataclasses.replace(self, **changes)

@@ -1,16 +1,24 @@
 """Learning algorithms: trajectory optimisation only (controllers), BADMM guided policy
-search (controllers and a network policy), iLQG with the true model."""
+search (controllers and a network policy), iLQG with the true model, and the prior
+methods of the paper's comparison (CEM, RWR, REPS)."""
 
 from visuomotor.algorithms.badmm_gps import BADMMGPS, MDGPS
 from visuomotor.algorithms.ilqg import ILQGResult, ilqg, ilqg_reference, true_dynamics
+from visuomotor.algorithms.policy_search import PolicySearch
 from visuomotor.algorithms.trajectory_only import TrajectoryOptimization, task_cost
 
-__all__ = ["BADMMGPS", "MDGPS", "ILQGResult", "TrajectoryOptimization", "ilqg", "ilqg_reference",
-           "make_algorithm", "task_cost", "true_dynamics"]
+__all__ = ["BADMMGPS", "MDGPS", "ILQGResult", "PolicySearch", "TrajectoryOptimization", "ilqg",
+           "ilqg_reference", "make_algorithm", "task_cost", "true_dynamics"]
 
 
 def make_algorithm(config, task) -> TrajectoryOptimization:
-    """The learner `config.gps.method` names."""
+    """The learner `config.baseline.method` names, else the one `config.gps.method` names."""
+    if config.baseline.method != "none":
+        if config.gps.method != "none":
+            raise ValueError(f"baseline.method = {config.baseline.method!r} and gps.method = "
+                             f"{config.gps.method!r}: a run is one or the other. Fix: drop "
+                             "one of them.")
+        return PolicySearch(config, task)
     methods = {"none": TrajectoryOptimization, "badmm": BADMMGPS, "mdgps": MDGPS}
     if config.gps.method not in methods:
         raise ValueError(f"gps.method = {config.gps.method!r}: choose one of "
