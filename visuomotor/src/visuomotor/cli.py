@@ -1,5 +1,6 @@
 """The `visuomotor` command: train an experiment, evaluate and plot runs, compute the iLQG
-reference, pretrain vision layers on poses.
+reference, pretrain vision layers on poses, run the visuomotor pipeline and the
+comparison with prior methods.
 
 Exit codes: 0 success, 1 the run failed, 2 bad input (config, paths, options).
 """
@@ -161,6 +162,35 @@ def build_parser() -> argparse.ArgumentParser:
                       help="Adam steps of pose pretraining (default: 2000)")
     pipe.add_argument("--quiet", action="store_true", help="no progress bars")
     pipe.set_defaults(run=_pipeline)
+    comp = verbs.add_parser(
+        "compare", help="the paper's comparison with prior policy search methods",
+        description="Figures 4-5 of the paper: each comparison file names a task, its "
+        "seeds and methods (guided policy search, CEM, RWR, REPS, REPS with "
+        "pseudo-samples, PILCO), each with the free parameters to sweep. Every setting "
+        "runs on the sweep seeds, each method's best setting (lowest final distance) on "
+        "every seed, then iLQG with the true model once per task. Writes report.md (final "
+        "distances, wall time per run and per iteration, the sweeps), results.json and "
+        "curves.png (distance vs total samples, mean and range over seeds) under --out, "
+        "the runs under --out/runs/. Finished runs are skipped and interrupted ones "
+        "resumed: run the same command again to continue a grid.",
+        epilog="examples (from the repository root):\n"
+        "  visuomotor compare visuomotor/experiments/compare/*.toml --ray --workers 2\n"
+        "  visuomotor compare visuomotor/experiments/compare/octopus.toml --seeds 0",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    comp.add_argument("files", type=Path, nargs="+", metavar="COMPARISON",
+                      help="comparison files (experiments/compare/*.toml)")
+    comp.add_argument("--out", "-o", type=Path, default=Path("runs/compare"),
+                      help="folder for the runs and the report (default: runs/compare)")
+    comp.add_argument("--seeds", type=int, nargs="+", metavar="S",
+                      help="only these seeds (default: each file's)")
+    comp.add_argument("--ray", action="store_true",
+                      help="run the runs in parallel on Ray, one core each")
+    comp.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                      help="Ray workers when Ray starts here (default: the cores)")
+    comp.add_argument("--ray-address", metavar="ADDR",
+                      help="an existing Ray cluster (e.g. auto); default: start one here")
+    comp.add_argument("--quiet", action="store_true", help="no progress bar")
+    comp.set_defaults(run=_compare)
     return parser
 
 
@@ -418,6 +448,32 @@ def _pipeline(args: argparse.Namespace) -> int:
     summary = run_pipeline(pipeline, progress=not args.quiet)
     print((pipeline.out / "results.md").read_text(), end="")
     print(f"wrote {pipeline.out}/results.json ({sum(summary['seconds'].values()):.0f} s)")
+    return EXIT_OK
+
+
+def _compare(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import dataclasses
+
+    from visuomotor.compare import load_comparison, run_comparisons
+    from visuomotor.config import ConfigError
+
+    try:
+        comparisons = [load_comparison(path) for path in args.files]
+        if args.seeds:
+            comparisons = [dataclasses.replace(
+                c, seeds=tuple(args.seeds),
+                sweep_seeds=tuple(s for s in c.sweep_seeds if s in args.seeds)
+                or tuple(args.seeds[:1])) for c in comparisons]
+        if args.workers < 1:
+            raise ConfigError(f"--workers {args.workers}: use 1 or more")
+    except (ConfigError, ValueError) as error:
+        print(f"visuomotor: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    results = run_comparisons(comparisons, args.out, ray=args.ray, workers=args.workers,
+                              ray_address=args.ray_address, progress=not args.quiet)
+    print((args.out / "report.md").read_text(), end="")
+    print(f"wrote {args.out}/report.md, results.json, curves.png ({results['seconds']:.0f} s)")
     return EXIT_OK
 
 

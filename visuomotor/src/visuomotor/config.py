@@ -128,6 +128,13 @@ class BaselineConfig:
     #: (visuomotor.baselines.weighted_fit), and the variance added to its covariance.
     ridge: float = 20.0
     min_variance: float = 1e-6
+    #: PILCO: transitions the GP is fitted to (at most; drawn at random from all
+    #: rollouts so far), L-BFGS steps of its hyperparameters and of the controller, and
+    #: state indices the GP does not take as inputs (its dynamics do not depend on them).
+    gp_points: int = 100
+    gp_steps: int = 100
+    policy_steps: int = 10
+    gp_exclude: list[int] = field(default_factory=list)
 
 
 @dataclass(frozen=True)

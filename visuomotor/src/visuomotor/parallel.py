@@ -12,20 +12,13 @@ sampling, whatever the number of workers.
 
 from __future__ import annotations
 
-import os
-
 import jax
 import numpy as np
 
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.envs import Rollout, Task, rollout
+from visuomotor.ray_env import import_ray
 from visuomotor.sampling import SampleBatch, exploration_noise
-
-# Ray workers run in the driver's environment (this machine's, or the one the cluster was
-# started in): Ray's uv integration, on by default under `uv run`, would make every
-# worker run `uv run` again (a sync and a rebuild of the workspace) before it starts.
-# Read by Ray when it is imported, so set before that; export it as 1 to keep it on.
-os.environ.setdefault("RAY_ENABLE_UV_RUN_RUNTIME_ENV", "0")
 
 
 class _RolloutWorker:
@@ -51,7 +44,7 @@ class RaySampler:
 
     def __init__(self, task: Task, workers: int, address: str | None = None,
                  image_size: tuple[int, int] | None = None) -> None:
-        import ray
+        ray = import_ray()
 
         if workers < 1:
             raise ValueError(f"workers = {workers}: need at least 1 (0 means serial "
@@ -68,7 +61,7 @@ class RaySampler:
 
     def sample(self, condition: int, controller: LinearGaussianController, n: int,
                key: jax.Array, noise_sigma: float = 2.0, noisy: bool = True) -> SampleBatch:
-        import ray
+        ray = import_ray()
 
         noises = exploration_noise(key, n, controller.horizon, controller.action_dim,
                                    noise_sigma, noisy)
@@ -82,7 +75,7 @@ class RaySampler:
 
     def close(self) -> None:
         """Stop the actors (and Ray, if this sampler started it)."""
-        import ray
+        ray = import_ray()
 
         for actor in self._actors:
             ray.kill(actor)

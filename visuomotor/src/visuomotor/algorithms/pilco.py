@@ -1,0 +1,146 @@
+"""PILCO (Deisenroth & Rasmussen 2011) on the paper's tasks, optimising the same
+time-varying linear-Gaussian controllers as guided policy search.
+
+One iteration: sample N rollouts of each condition's controller; fit GP dynamics
+(`baselines.pilco.gp`) to the transitions of every rollout so far, all conditions
+pooled (the dynamics are the same; at most `gp_points` of them, drawn at random);
+then, per condition, minimise the expected cost of the controller's mean (K_t, k_t)
+under the GP's moment-matched long-term prediction (`baselines.pilco.propagation`)
+with L-BFGS on its exact gradient. The controller's covariance, its exploration, is
+kept as it started.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from visuomotor.algorithms.trajectory_only import (
+    TrainingState,
+    TrajectoryOptimization,
+    stage_timer,
+)
+from visuomotor.baselines.pilco.gp import GPHyperparameters, fit_gp
+from visuomotor.baselines.pilco.propagation import expected_cost, propagate
+from visuomotor.controllers import LinearGaussianController
+from visuomotor.dynamics import fit_initial_state
+
+
+@dataclass
+class PILCOState(TrainingState):
+    """Also every rollout so far (x, u per condition and iteration) and the GP's last
+    hyperparameters (each fit starts from them)."""
+
+    rollouts: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    hyper: GPHyperparameters | None = None
+
+
+class PILCO(TrajectoryOptimization):
+    STAGES = ("sampling", "gp", "policy")
+
+    def initial_state(self) -> PILCOState:
+        state = super().initial_state()
+        return PILCOState(**vars(state))
+
+    def gp_inputs(self) -> np.ndarray:
+        """Indices into [x; u] that the GP sees: all but `baseline.gp_exclude` (e.g. the
+        swimmer's position, which its dynamics do not depend on)."""
+        dX, dU = self.task.dX, self.task.dU
+        excluded = set(self.config.baseline.gp_exclude)
+        if not excluded <= set(range(dX)):
+            raise ValueError(f"baseline.gp_exclude = {sorted(excluded)}: state indices must "
+                             f"be in 0..{dX - 1}")
+        return np.array([i for i in range(dX + dU) if i not in excluded])
+
+    def iterate(self, state: PILCOState) -> dict[str, Any]:
+        cfg = self.config.algorithm
+        start = time.perf_counter()
+        timings = dict.fromkeys(self.STAGES, 0.0)
+        timed = stage_timer(timings)
+        record: dict[str, list[float]] = {k: [] for k in
+                                          ("distance", "cost", "kl", "eta", "step_mult")}
+        state.key, gp_key, *keys = jax.random.split(state.key, self.task.num_conditions + 2)
+        batches = []
+        for c, cs in enumerate(state.conditions):
+            batch = timed("sampling", self.sampler.sample, c, cs.controller,
+                          cfg.samples_per_condition, keys[c], cfg.noise_sigma)
+            batches.append(batch)
+            state.rollouts.append((batch.x, batch.u))
+            record["distance"].append(self._final_distance(c, batch))
+            record["cost"].append(float(self._sample_cost(c, batch)))
+        gp = timed("gp", self._fit_gp, state, gp_key)
+        inputs = jnp.asarray(self.gp_inputs())
+        for c, (cs, batch) in enumerate(zip(state.conditions, batches, strict=True)):
+            K, k, predicted = timed("policy", self._optimise, c, cs.controller, gp, inputs,
+                                    batch)
+            cs.controller = LinearGaussianController.from_covariance(K, k, cs.controller.cov)
+            record["kl"].append(float("nan"))
+            record["eta"].append(float(predicted))  # the expected cost it reached
+            record["step_mult"].append(1.0)
+        state.samples_per_condition += cfg.samples_per_condition
+        elapsed = time.perf_counter() - start
+        state.wall_time += elapsed
+        metrics = {"iteration": state.iteration,
+                   "samples_per_condition": state.samples_per_condition,
+                   **record, "seconds": timings | {"total": elapsed},
+                   "wall_time": state.wall_time, "gp_points": int(gp.inputs.shape[0])}
+        state.iteration += 1
+        return metrics
+
+    def _fit_gp(self, state: PILCOState, key):
+        """GP on (at most gp_points) transitions of all rollouts so far."""
+        b = self.config.baseline
+        inputs = self.gp_inputs()
+        xs = np.concatenate([x[:, :-1] for x, _ in state.rollouts]).reshape(-1, self.task.dX)
+        us = np.concatenate([u[:, :-1] for _, u in state.rollouts]).reshape(-1, self.task.dU)
+        nxt = np.concatenate([x[:, 1:] for x, _ in state.rollouts]).reshape(-1, self.task.dX)
+        z = np.concatenate([xs, us], axis=1)[:, inputs]
+        changes = nxt - xs
+        if len(z) > b.gp_points:
+            pick = np.asarray(jax.random.choice(key, len(z), (b.gp_points,), replace=False))
+            z, changes = z[pick], changes[pick]
+        gp = fit_gp(z, changes, steps=b.gp_steps, initial=state.hyper)
+        state.hyper = gp.hyper
+        return gp
+
+    def _optimise(self, c: int, controller, gp, inputs, batch):
+        """Minimise the expected cost over (K, k) from the current controller's."""
+        x, ee, jac = (jnp.asarray(a) for a in (batch.x, batch.ee, batch.ee_jac))
+        initial = fit_initial_state(x[:, 0], regularization=1e-6)
+        dX = self.task.dX
+        cost = self.costs[c]
+
+        def loss(params):
+            K, k = params
+            means, covs = propagate(gp, inputs, K, k, controller.cov, initial.mean, initial.cov)
+            return expected_cost(cost, means, covs, dX, x, ee, jac)
+
+        K, k, value = _lbfgs(loss, (controller.K, controller.k),
+                             self.config.baseline.policy_steps)
+        return K, k, value
+
+
+def _lbfgs(loss, params, steps: int):
+    """`steps` L-BFGS steps (Optax, with its line search) on loss(params)."""
+    solver = optax.lbfgs()
+    value_and_grad = optax.value_and_grad_from_state(loss)
+
+    @jax.jit
+    def run(params):
+        def step(carry, _):
+            p, s = carry
+            value, grad = value_and_grad(p, state=s)
+            updates, s = solver.update(grad, s, p, value=value, grad=grad, value_fn=loss)
+            return (optax.apply_updates(p, updates), s), value
+
+        (p, _), _ = jax.lax.scan(step, (params, solver.init(params)), None, length=steps)
+        return p, loss(p)
+
+    (K, k), value = run(params)
+    return K, k, value

@@ -1,0 +1,304 @@
+"""The paper's comparison with prior policy search methods (Figures 4-5), rerunnable.
+
+A comparison file (`experiments/compare/<task>.toml`) names a task's shared settings
+(`[base]`, keys as in any experiment file), the seeds, and the methods, each a set of
+overrides of the base with, optionally, a sweep of its free parameters:
+
+    [[methods]]
+    label = "CEM, 20 samples"
+    config = {baseline = {method = "cem"}, algorithm = {samples_per_condition = 20}}
+    sweep = {"baseline.elite_fraction" = [0.1, 0.2, 0.4]}
+
+`run_comparisons` trains every setting of every sweep on the sweep seeds, picks each
+method's best setting (the lowest final distance, mean over those seeds and the
+conditions), trains it on the remaining seeds, and writes the report: curves of the
+distance vs total samples (mean and range over seeds), the iLQG-with-the-true-model
+line, and a table of final distances and wall times. Every run is an ordinary run
+folder (`visuomotor train` would make the same): finished runs are skipped and
+interrupted ones resumed, so the same command continues a grid. With `ray=True` the
+runs go to Ray workers, one core each.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from visuomotor.config import ConfigError, ExperimentConfig, from_dict
+
+#: One thread per run: the grid's parallelism is across runs (XLA's threads would fight).
+SINGLE_THREADED = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false "
+                                "intra_op_parallelism_threads=1", "MUJOCO_GL": "egl"}
+
+
+@dataclass(frozen=True)
+class Method:
+    label: str
+    config: dict[str, Any]
+    sweep: dict[str, list[Any]] = field(default_factory=dict)
+
+    @property
+    def slug(self) -> str:
+        return _slug(self.label)
+
+    def settings(self) -> list[dict[str, Any]]:
+        """Each point of the sweep as {dotted key: value} (one empty setting if none)."""
+        points: list[dict[str, Any]] = [{}]
+        for key, values in self.sweep.items():
+            points = [p | {key: v} for p in points for v in values]
+        return points
+
+
+@dataclass(frozen=True)
+class Comparison:
+    name: str
+    title: str
+    base: dict[str, Any]
+    methods: tuple[Method, ...]
+    seeds: tuple[int, ...] = (0, 1, 2)
+    #: The seeds a sweep's settings are compared on (the best then runs on all seeds).
+    sweep_seeds: tuple[int, ...] = (0,)
+    #: Draw the line of iLQG with the true model.
+    ilqg_reference: bool = True
+    ilqg_iterations: int = 25
+    source: str = ""
+
+    @property
+    def task(self) -> str:
+        return self.base["task"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    comparison: str
+    method: Method
+    setting: dict[str, Any]
+    seed: int
+    config: ExperimentConfig
+
+    @property
+    def setting_label(self) -> str:
+        return setting_label(self.setting)
+
+
+def setting_label(setting: dict[str, Any]) -> str:
+    """'elite_fraction 0.2, ...' (the last part of each dotted key), or '-' for none."""
+    return ", ".join(f"{k.split('.')[-1]} {v}" for k, v in setting.items()) or "-"
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
+
+
+def load_comparison(path: str | Path) -> Comparison:
+    """Read and check a comparison file: every method's every setting must make a valid
+    experiment config (errors name the file, the method and the key)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found. Fix: pass files from "
+                          "experiments/compare/") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: not valid TOML: {error}") from None
+    known = {"name", "title", "base", "methods", "seeds", "sweep_seeds", "ilqg_reference",
+             "ilqg_iterations"}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise ConfigError(f"{path}: unknown key(s) {', '.join(unknown)}. Fix: use "
+                          f"{', '.join(sorted(known))}.")
+    for key in ("name", "base", "methods"):
+        if key not in raw:
+            raise ConfigError(f"{path}: missing {key!r}. Fix: add it (see "
+                              "experiments/compare/peg2d.toml).")
+    methods = []
+    for i, m in enumerate(raw["methods"]):
+        where = f"{path}: methods[{i}] ({m.get('label', 'no label')!r})"
+        extra = sorted(set(m) - {"label", "config", "sweep"})
+        if "label" not in m or extra:
+            raise ConfigError(f"{where}: needs a label, and only label, config, sweep "
+                              f"(found {', '.join(extra) or 'no label'}).")
+        sweep = m.get("sweep", {})
+        for key, values in sweep.items():
+            if not isinstance(values, list) or not values:
+                raise ConfigError(f"{where}: sweep.{key} must be a non-empty list of values")
+        methods.append(Method(m["label"], m.get("config", {}), sweep))
+    if len({m.slug for m in methods}) != len(methods):
+        raise ConfigError(f"{path}: two methods share a label. Fix: label each differently.")
+    seeds = tuple(raw.get("seeds", (0, 1, 2)))
+    comparison = Comparison(
+        name=raw["name"], title=raw.get("title", raw["name"]), base=raw["base"],
+        methods=tuple(methods), seeds=seeds,
+        sweep_seeds=tuple(raw.get("sweep_seeds", seeds[:1])),
+        ilqg_reference=raw.get("ilqg_reference", True),
+        ilqg_iterations=raw.get("ilqg_iterations", 25), source=str(path))
+    if not set(comparison.sweep_seeds) <= set(seeds):
+        raise ConfigError(f"{path}: sweep_seeds {list(comparison.sweep_seeds)} must be "
+                          f"among seeds {list(seeds)}")
+    for method in methods:  # fail now, not hours into the grid
+        for setting in method.settings():
+            run_config(comparison, method, setting, seeds[0])
+    return comparison
+
+
+def _set_dotted(tree: dict[str, Any], key: str, value: Any) -> None:
+    *parents, leaf = key.split(".")
+    for p in parents:
+        tree = tree.setdefault(p, {})
+    tree[leaf] = value
+
+
+def _merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def run_config(comparison: Comparison, method: Method, setting: dict[str, Any],
+               seed: int) -> ExperimentConfig:
+    """The experiment of one method's setting and seed; its name is its run folder
+    (comparison/method/setting/seed)."""
+    raw = _merge(comparison.base, method.config)
+    for key, value in setting.items():
+        _set_dotted(raw, key, value)
+    setting_slug = _slug("_".join(f"{k.split('.')[-1]}_{v}" for k, v in setting.items()))
+    raw["name"] = "/".join(p for p in (comparison.name, method.slug, setting_slug,
+                                       f"seed{seed}") if p)
+    raw["seed"] = seed
+    return from_dict(raw, source=f"{comparison.source} [{method.label}]")
+
+
+def sweep_specs(comparison: Comparison) -> list[RunSpec]:
+    """Every setting of every method on the sweep seeds (all seeds for a method without a
+    sweep: it has nothing to choose)."""
+    specs = []
+    for m in comparison.methods:
+        seeds = comparison.sweep_seeds if m.sweep else comparison.seeds
+        for setting in m.settings():
+            specs += [RunSpec(comparison.name, m, setting, s,
+                              run_config(comparison, m, setting, s)) for s in seeds]
+    return specs
+
+
+def final_distance(metrics: list[dict[str, Any]]) -> float:
+    """Mean over conditions of the last iteration's distance."""
+    return float(np.mean(metrics[-1]["distance"])) if metrics else float("inf")
+
+
+# -- running ------------------------------------------------------------------------------
+
+
+def _run_one(config: ExperimentConfig, runs_dir: str) -> str:
+    """Train `config` to its last iteration (resuming a partial run); the run's path."""
+    from visuomotor.runs import Run
+    from visuomotor.train import train
+
+    run = Run(Path(runs_dir) / config.name)
+    done = len(run.metrics()) >= config.algorithm.iterations
+    if not done:
+        train(config, runs_dir, resume=run.checkpoint_path.exists(), progress=False,
+              video=False)
+    return str(run.path)
+
+
+def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers: int,
+             ray_address: str | None, progress: bool) -> None:
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(configs), desc="runs", unit="run", disable=not progress,
+               dynamic_ncols=True)
+    if not ray:
+        for config in configs:
+            bar.set_postfix_str(config.name)
+            _run_one(config, str(runs_dir))
+            bar.update(1)
+        bar.close()
+        return
+    from visuomotor.ray_env import import_ray
+
+    ray_module = import_ray()
+
+    if not ray_module.is_initialized():
+        ray_module.init(address=ray_address, num_cpus=None if ray_address else workers,
+                        include_dashboard=False, log_to_driver=False,
+                        runtime_env={"env_vars": SINGLE_THREADED})
+    remote = ray_module.remote(num_cpus=1, max_retries=1)(_run_one)
+    pending = [remote.remote(c, str(runs_dir.resolve())) for c in configs]
+    while pending:
+        finished, pending = ray_module.wait(pending, num_returns=1)
+        ray_module.get(finished)  # raises the run's error, if any
+        bar.update(1)
+    bar.close()
+
+
+def _metrics(runs_dir: Path, spec: RunSpec) -> list[dict[str, Any]]:
+    from visuomotor.runs import Run
+
+    return Run(runs_dir / spec.config.name).metrics()
+
+
+def best_settings(comparison: Comparison, runs_dir: Path) -> dict[str, dict[str, Any]]:
+    """Each method's setting with the lowest final distance, mean over the sweep seeds."""
+    scores: dict[str, dict[str, list[float]]] = {}
+    settings: dict[tuple[str, str], dict[str, Any]] = {}
+    for spec in sweep_specs(comparison):
+        if spec.seed not in comparison.sweep_seeds:
+            continue
+        key = json.dumps(spec.setting, sort_keys=True)
+        settings[(spec.method.slug, key)] = spec.setting
+        scores.setdefault(spec.method.slug, {}).setdefault(key, []).append(
+            final_distance(_metrics(runs_dir, spec)))
+    return {slug: settings[(slug, min(by, key=lambda k: np.mean(by[k])))]
+            for slug, by in scores.items()}
+
+
+def final_specs(comparison: Comparison, runs_dir: Path) -> list[RunSpec]:
+    """Each method's best setting on every seed."""
+    best = best_settings(comparison, runs_dir)
+    return [RunSpec(comparison.name, m, best[m.slug], s,
+                    run_config(comparison, m, best[m.slug], s))
+            for m in comparison.methods for s in comparison.seeds]
+
+
+def run_comparisons(comparisons: list[Comparison], out: str | Path, *, ray: bool = False,
+                    workers: int = 2, ray_address: str | None = None,
+                    progress: bool = True) -> dict[str, Any]:
+    """Sweeps, then the best settings on every seed, then the report (module docstring)."""
+    out = Path(out)
+    runs_dir = out / "runs"
+    start = time.perf_counter()
+    _execute([s.config for c in comparisons for s in sweep_specs(c)], runs_dir, ray, workers,
+             ray_address, progress)
+    done = {s.config.name for c in comparisons for s in sweep_specs(c)}
+    rest = [s.config for c in comparisons for s in final_specs(c, runs_dir)
+            if s.config.name not in done]
+    _execute(rest, runs_dir, ray, workers, ray_address, progress)
+    references = {c.name: _ilqg_line(c, out) for c in comparisons if c.ilqg_reference}
+    from visuomotor.compare_report import write_report
+
+    return write_report(comparisons, out, references, time.perf_counter() - start)
+
+
+def _ilqg_line(comparison: Comparison, out: Path) -> dict[str, Any]:
+    """iLQG with the true model on the comparison's task (cached in out/)."""
+    path = out / f"ilqg_{comparison.name}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    from visuomotor.algorithms import ilqg_reference
+
+    options = comparison.base.get("task_options", {})
+    result = ilqg_reference(comparison.task, iterations=comparison.ilqg_iterations, **options)
+    path.write_text(json.dumps(result, indent=2))
+    return result

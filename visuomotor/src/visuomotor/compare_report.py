@@ -1,0 +1,134 @@
+"""The comparison's report: curves per task, the table of final values and wall times,
+the sweeps, as results.json, report.md and curves.png."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from visuomotor.compare import (
+    Comparison,
+    best_settings,
+    final_distance,
+    final_specs,
+    run_config,
+    setting_label,
+)
+
+
+def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
+    from visuomotor.runs import Run
+
+    methods = {}
+    for spec in final_specs(comparison, runs_dir):
+        metrics = Run(runs_dir / spec.config.name).metrics()
+        entry = methods.setdefault(spec.method.label, {
+            "setting": spec.setting_label, "seeds": [], "final_distance": [],
+            "wall_time": [], "seconds_per_iteration": [], "curves": [],
+            "samples_per_iteration": spec.config.algorithm.samples_per_condition})
+        if not metrics:
+            continue
+        conditions = len(metrics[0]["distance"])
+        entry["seeds"].append(spec.seed)
+        entry["final_distance"].append(final_distance(metrics))
+        entry["wall_time"].append(metrics[-1]["wall_time"])
+        entry["seconds_per_iteration"].append(metrics[-1]["wall_time"] / len(metrics))
+        entry["total_samples"] = metrics[-1]["samples_per_condition"] * conditions
+        entry["curves"].append([[m["samples_per_condition"] * conditions,
+                                 float(np.mean(m["distance"]))] for m in metrics])
+    sweeps = []
+    best = best_settings(comparison, runs_dir)
+    for m in comparison.methods:
+        if not m.sweep:
+            continue
+        for setting in m.settings():
+            values = [final_distance(Run(runs_dir / run_config(comparison, m, setting, s).name)
+                                     .metrics()) for s in comparison.sweep_seeds]
+            sweeps.append({"method": m.label, "setting": setting_label(setting),
+                           "final_distance": float(np.mean(values)),
+                           "chosen": setting == best[m.slug]})
+    return {"title": comparison.title, "task": comparison.task, "methods": methods,
+            "sweeps": sweeps}
+
+
+def write_report(comparisons: list[Comparison], out: Path, references: dict[str, Any],
+                 seconds: float) -> dict[str, Any]:
+    runs_dir = out / "runs"
+    results = {"seconds": seconds, "comparisons": {}}
+    for c in comparisons:
+        summary = _summary(c, runs_dir)
+        ref = references.get(c.name)
+        if ref is not None:
+            summary["ilqg"] = {"final_distance": ref["mean_final_distance"],
+                               "rollouts": ref.get("rollouts_total")}
+        results["comparisons"][c.name] = summary
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+    (out / "report.md").write_text(_markdown(results))
+    plot_curves(results, out / "curves.png")
+    return results
+
+
+def _mean_sd(values: list[float]) -> str:
+    if not values:
+        return "—"
+    return f"{np.mean(values):.3f} ± {np.std(values):.3f}"
+
+
+def _markdown(results: dict[str, Any]) -> str:
+    lines = [f"Grid wall time (this invocation): {results['seconds']:.0f} s", ""]
+    for name, s in results["comparisons"].items():
+        lines += [f"## {s['title']} (`{name}`, task {s['task']})", "",
+                  "| method | setting | samples per iteration | final distance (mean ± sd "
+                  "over seeds) | seeds | total samples | wall time per run | per iteration |",
+                  "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: |"]
+        for label, m in s["methods"].items():
+            wall = f"{np.mean(m['wall_time']):.0f} s" if m["wall_time"] else "—"
+            per = f"{np.mean(m['seconds_per_iteration']):.1f} s" if m["wall_time"] else "—"
+            lines.append(f"| {label} | {m['setting']} | {m['samples_per_iteration']} | "
+                         f"{_mean_sd(m['final_distance'])} | {len(m['seeds'])} | "
+                         f"{m.get('total_samples', '—')} | {wall} | {per} |")
+        if "ilqg" in s:
+            lines.append(f"| iLQG, true model | — | — | {s['ilqg']['final_distance']:.3f} "
+                         f"| — | {s['ilqg']['rollouts']} noise-free | — | — |")
+        if s["sweeps"]:
+            lines += ["", "Sweeps (final distance, mean over the sweep seeds; * chosen):", "",
+                      "| method | setting | final distance |", "| --- | --- | ---: |"]
+            lines += [f"| {w['method']} | {w['setting']}{' *' if w['chosen'] else ''} | "
+                      f"{w['final_distance']:.3f} |" for w in s["sweeps"]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot_curves(results: dict[str, Any], path: Path) -> None:
+    """One panel per comparison: each method's best setting, distance vs total samples,
+    mean over seeds with the range shaded; iLQG's line dashed."""
+    from visuomotor.viz import _pyplot
+
+    plt = _pyplot()
+    items = list(results["comparisons"].items())
+    fig, axes = plt.subplots(1, len(items), figsize=(5.5 * len(items), 4.2), squeeze=False)
+    for ax, s in zip(axes[0], [s for _, s in items], strict=True):
+        for label, m in s["methods"].items():
+            if not m["curves"]:
+                continue
+            length = min(len(c) for c in m["curves"])
+            curves = np.array([c[:length] for c in m["curves"]])  # (seeds, iterations, 2)
+            xs, ys = curves[0, :, 0], curves[:, :, 1]
+            (line,) = ax.plot(xs, ys.mean(0), lw=2, label=label)
+            ax.fill_between(xs, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.15)
+        if "ilqg" in s:
+            ax.axhline(s["ilqg"]["final_distance"], ls="--", color="k", lw=1,
+                       label="iLQG, true model")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("total samples")
+        ax.set_ylabel("final distance (m)")
+        ax.set_title(s["title"])
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

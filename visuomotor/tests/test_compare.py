@@ -1,0 +1,90 @@
+"""`visuomotor compare`: comparison files checked up front, the sweep's best setting run
+on every seed, a report, and a second invocation that finds everything done. The
+reduced grid (octopus, 15 steps, two methods, two seeds) runs on Ray as the grid does."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from visuomotor.compare import load_comparison, run_comparisons, sweep_specs
+from visuomotor.config import ConfigError
+
+REDUCED = """
+name = "tiny"
+title = "Octopus, 15 steps"
+seeds = [0, 1]
+sweep_seeds = [0]
+ilqg_iterations = 2
+
+[base]
+task = "octopus"
+task_options = {horizon = 15}
+dynamics = {prior = "none"}
+initial_controller = {stiffness = 0.0, initial_variance = 0.1, hold_torque = false}
+
+[[methods]]
+label = "GPS, GMM prior (5)"
+config = {algorithm = {iterations = 2, samples_per_condition = 5}, dynamics = {prior = "gmm"}}
+
+[[methods]]
+label = "CEM (10)"
+config = {baseline = {method = "cem"}, algorithm = {iterations = 2, samples_per_condition = 10}}
+sweep = {"baseline.elite_fraction" = [0.2, 0.5]}
+"""
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "comparison.toml"
+    path.write_text(text)
+    return path
+
+
+def test_every_file_of_the_repository_loads():
+    files = sorted((Path(__file__).parents[1] / "experiments" / "compare").glob("*.toml"))
+    assert files
+    for path in files:
+        comparison = load_comparison(path)
+        assert len(sweep_specs(comparison)) > len(comparison.methods)
+
+
+@pytest.mark.parametrize("text,message", [
+    (REDUCED.replace('title = "Octopus, 15 steps"', 'titel = "x"'), "unknown key"),
+    (REDUCED.replace('"baseline.elite_fraction"', '"baseline.elite"'), r"CEM \(10\)"),
+    (REDUCED.replace("[0.2, 0.5]", "[]"), "non-empty list"),
+    (REDUCED.replace("sweep_seeds = [0]", "sweep_seeds = [7]"), "among seeds"),
+    (REDUCED.replace('label = "CEM (10)"', 'label = "GPS, GMM prior (5)"'), "share a label"),
+])
+def test_bad_files_are_refused_before_anything_runs(tmp_path, text, message):
+    with pytest.raises(ConfigError, match=message):
+        load_comparison(_write(tmp_path, text))
+
+
+@pytest.mark.slow
+def test_the_reduced_grid_on_ray(tmp_path):
+    comparison = load_comparison(_write(tmp_path, REDUCED))
+    out = tmp_path / "out"
+    results = run_comparisons([comparison], out, ray=True, workers=2, progress=False)
+    summary = results["comparisons"]["tiny"]
+    assert set(summary["methods"]) == {"GPS, GMM prior (5)", "CEM (10)"}
+    for m in summary["methods"].values():
+        assert sorted(m["seeds"]) == [0, 1] and len(m["curves"]) == 2
+        assert all(len(curve) == 2 for curve in m["curves"])
+    assert summary["methods"]["CEM (10)"]["total_samples"] == 2 * 10 * 2  # 2 conditions
+    sweeps = summary["sweeps"]
+    assert len(sweeps) == 2 and sum(w["chosen"] for w in sweeps) == 1
+    chosen = next(w for w in sweeps if w["chosen"])
+    assert chosen["final_distance"] == min(w["final_distance"] for w in sweeps)
+    assert summary["methods"]["CEM (10)"]["setting"] == chosen["setting"]
+    assert summary["ilqg"]["final_distance"] > 0
+    for name in ("report.md", "results.json", "curves.png", "ilqg_tiny.json"):
+        assert (out / name).stat().st_size > 0
+    assert "CEM (10)" in (out / "report.md").read_text()
+    # the unchosen setting ran on the sweep seed only; the chosen one on both
+    cem = out / "runs" / "tiny" / "cem_10"
+    assert len(list(cem.glob("*/seed0"))) == 2 and len(list(cem.glob("*/seed1"))) == 1
+    # again: every run is complete, nothing is trained twice
+    lines = {p: p.read_text() for p in (out / "runs").rglob("metrics.jsonl")}
+    again = run_comparisons([comparison], out, ray=False, progress=False)
+    assert {p: p.read_text() for p in lines} == lines
+    assert json.loads((out / "results.json").read_text())["comparisons"] == again["comparisons"]
