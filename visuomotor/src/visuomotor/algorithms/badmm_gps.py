@@ -141,7 +141,6 @@ class BADMMGPS(TrajectoryOptimization):
                         policy=policy, duals=duals, policy_priors=priors)
 
     def iterate(self, state: GPSState) -> dict[str, Any]:
-        cfg = self.config.algorithm
         start = time.perf_counter()
         timings = dict.fromkeys(self.STAGES, 0.0)
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
@@ -208,17 +207,9 @@ class BADMMGPS(TrajectoryOptimization):
                                                      for o in test]}
         timings["evaluation"] = time.perf_counter() - t
 
-        state.samples_per_condition += cfg.samples_per_condition
-        elapsed = time.perf_counter() - start
-        state.wall_time += elapsed
-        metrics = {"iteration": state.iteration,
-                   "samples_per_condition": state.samples_per_condition, **record,
-                   **evaluation,
-                   "policy_loss": list(losses),
-                   "nu_mean": [float(jnp.mean(nu)) for _, nu in state.duals or []],
-                   "seconds": timings | {"total": elapsed}, "wall_time": state.wall_time}
-        state.iteration += 1
-        return metrics
+        return self._finish_iteration(state, start, timings, record | evaluation | {
+            "policy_loss": list(losses),
+            "nu_mean": [float(jnp.mean(nu)) for _, nu in state.duals or []]})
 
     def _step_bound(self, state: GPSState, c: int, expansion, dynamics, initial, x) -> float:
         """The trajectory step's KL bound epsilon (the controllers' step-size rule)."""

@@ -19,7 +19,6 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from visuomotor.algorithms.trajectory_only import (
     TrainingState,
@@ -27,6 +26,7 @@ from visuomotor.algorithms.trajectory_only import (
     stage_timer,
 )
 from visuomotor.baselines.pilco.gp import GPHyperparameters, fit_gp
+from visuomotor.baselines.pilco.lbfgs import lbfgs
 from visuomotor.baselines.pilco.propagation import expected_cost, propagate
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.dynamics import fit_initial_state
@@ -83,15 +83,8 @@ class PILCO(TrajectoryOptimization):
             record["kl"].append(float("nan"))
             record["eta"].append(float(predicted))  # the expected cost it reached
             record["step_mult"].append(1.0)
-        state.samples_per_condition += cfg.samples_per_condition
-        elapsed = time.perf_counter() - start
-        state.wall_time += elapsed
-        metrics = {"iteration": state.iteration,
-                   "samples_per_condition": state.samples_per_condition,
-                   **record, "seconds": timings | {"total": elapsed},
-                   "wall_time": state.wall_time, "gp_points": int(gp.inputs.shape[0])}
-        state.iteration += 1
-        return metrics
+        return self._finish_iteration(state, start, timings,
+                                      record | {"gp_points": int(gp.inputs.shape[0])})
 
     def _fit_gp(self, state: PILCOState, key):
         """GP on (at most gp_points) transitions of all rollouts so far."""
@@ -121,26 +114,6 @@ class PILCO(TrajectoryOptimization):
             means, covs = propagate(gp, inputs, K, k, controller.cov, initial.mean, initial.cov)
             return expected_cost(cost, means, covs, dX, x, ee, jac)
 
-        K, k, value = _lbfgs(loss, (controller.K, controller.k),
-                             self.config.baseline.policy_steps)
+        (K, k), value = lbfgs(loss, (controller.K, controller.k),
+                              self.config.baseline.policy_steps)
         return K, k, value
-
-
-def _lbfgs(loss, params, steps: int):
-    """`steps` L-BFGS steps (Optax, with its line search) on loss(params)."""
-    solver = optax.lbfgs()
-    value_and_grad = optax.value_and_grad_from_state(loss)
-
-    @jax.jit
-    def run(params):
-        def step(carry, _):
-            p, s = carry
-            value, grad = value_and_grad(p, state=s)
-            updates, s = solver.update(grad, s, p, value=value, grad=grad, value_fn=loss)
-            return (optax.apply_updates(p, updates), s), value
-
-        (p, _), _ = jax.lax.scan(step, (params, solver.init(params)), None, length=steps)
-        return p, loss(p)
-
-    (K, k), value = run(params)
-    return K, k, value

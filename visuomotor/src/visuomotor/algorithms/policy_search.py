@@ -76,15 +76,7 @@ class PolicySearch(TrajectoryOptimization):
             record["kl"].append(float(np.mean(rules.kl_from_uniform(w))))
             record["eta"].append(float(np.mean(eta)) if eta is not None else float("nan"))
             record["step_mult"].append(1.0)
-        state.samples_per_condition += cfg.samples_per_condition
-        elapsed = time.perf_counter() - start
-        state.wall_time += elapsed
-        metrics = {"iteration": state.iteration,
-                   "samples_per_condition": state.samples_per_condition,
-                   **record, "seconds": timings | {"total": elapsed},
-                   "wall_time": state.wall_time}
-        state.iteration += 1
-        return metrics
+        return self._finish_iteration(state, start, timings, record)
 
     def _weighted_set(self, c: int, cs: ConditionState, batch: SampleBatch, key, timed):
         """The samples to weight and fit: x, u and per-step costs (rows: the rollouts,

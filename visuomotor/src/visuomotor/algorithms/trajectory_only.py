@@ -231,7 +231,6 @@ class TrajectoryOptimization:
         (each stage waits for its JAX results, so the time is its own) and the total.
         Conditions run one after another: running them on a thread pool was ~1.8x faster
         on 2 cores but deadlocked XLA's CPU thread pool inside EM."""
-        cfg = self.config.algorithm
         start = time.perf_counter()
         timings = dict.fromkeys(self.STAGES, 0.0)
         record: dict[str, list[float]] = {k: [] for k in
@@ -248,7 +247,13 @@ class TrajectoryOptimization:
             record["kl"].append(float(result.kl))
             record["eta"].append(cs.eta)
             record["step_mult"].append(cs.step_mult)
-        state.samples_per_condition += cfg.samples_per_condition
+        return self._finish_iteration(state, start, timings, record)
+
+    def _finish_iteration(self, state: TrainingState, start: float,
+                          timings: dict[str, float], record: dict[str, Any]) -> dict[str, Any]:
+        """Count the iteration's samples and time, advance the iteration, and return its
+        metrics: `record` plus iteration, samples per condition, stage times, wall time."""
+        state.samples_per_condition += self.config.algorithm.samples_per_condition
         elapsed = time.perf_counter() - start
         state.wall_time += elapsed
         metrics = {"iteration": state.iteration,

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import optax
 
+from visuomotor.baselines.pilco.lbfgs import lbfgs
 from visuomotor.pytree import pytree_dataclass
 
 
@@ -103,23 +103,8 @@ def condition(hyper: GPHyperparameters, inputs, targets) -> GP:
 
 
 def _optimise(hyper, inputs, targets, steps):
-    solver = optax.lbfgs()
-    loss = lambda h: neg_log_marginal_likelihood(h, inputs, targets)  # noqa: E731
-    value_and_grad = optax.value_and_grad_from_state(loss)
-
-    @jax.jit
-    def run(hyper):
-        def step(carry, _):
-            h, state = carry
-            value, grad = value_and_grad(h, state=state)
-            updates, state = solver.update(grad, state, h, value=value, grad=grad,
-                                           value_fn=loss)
-            return (optax.apply_updates(h, updates), state), value
-
-        (h, _), _ = jax.lax.scan(step, (hyper, solver.init(hyper)), None, length=steps)
-        return h
-
-    return run(hyper)
+    params, _ = lbfgs(lambda h: neg_log_marginal_likelihood(h, inputs, targets), hyper, steps)
+    return params
 
 
 @jax.jit
