@@ -3,7 +3,7 @@ PYTHON ?= python3
 UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 CARGO_MANIFEST := capeval/Cargo.toml
 
-.PHONY: help bootstrap sync test test-rust test-python lint capeval-serve capeval-demo visuomotor-demo visuomotor-cube bench clean
+.PHONY: help bootstrap sync test test-rust test-python lint capeval-serve capeval-demo visuomotor-demo visuomotor-cube visuomotor-compare bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -36,6 +36,10 @@ capeval-demo: sync  ## score the official fakecap sample (1,000 val2014 images)
 
 visuomotor-demo: sync  ## learn 2D peg insertion controllers; writes runs/peg2d/
 	MUJOCO_GL=egl $(UV) run --no-sync visuomotor train visuomotor/experiments/peg2d.toml
+
+visuomotor-compare: sync  ## the comparison with prior methods on every task, on Ray; writes runs/compare/
+	MUJOCO_GL=egl $(UV) run --no-sync visuomotor compare visuomotor/experiments/compare/*.toml \
+	    --ray --out runs/compare
 
 visuomotor-cube: sync  ## the visuomotor cube experiment, all phases and baselines; writes runs/cube_pipeline/
 	MUJOCO_GL=egl $(UV) run --no-sync visuomotor pipeline \

@@ -88,3 +88,6 @@ def test_the_reduced_grid_on_ray(tmp_path):
     again = run_comparisons([comparison], out, ray=False, progress=False)
     assert {p: p.read_text() for p in lines} == lines
     assert json.loads((out / "results.json").read_text())["comparisons"] == again["comparisons"]
+    assert again["invocations"] == 2
+    assert again["seconds_all_invocations"] == pytest.approx(results["seconds"]
+                                                            + again["seconds"])

@@ -286,9 +286,14 @@ def run_comparisons(comparisons: list[Comparison], out: str | Path, *, ray: bool
             if s.config.name not in done]
     _execute(rest, runs_dir, ray, workers, ray_address, progress)
     references = {c.name: _ilqg_line(c, out) for c in comparisons if c.ilqg_reference}
+    seconds = time.perf_counter() - start
+    with (out / "invocations.jsonl").open("a", encoding="utf-8") as f:
+        # the grid may take several invocations (it resumes): the report sums them
+        f.write(json.dumps({"comparisons": [c.name for c in comparisons],
+                            "seconds": seconds, "ray": ray, "workers": workers}) + "\n")
     from visuomotor.compare_report import write_report
 
-    return write_report(comparisons, out, references, time.perf_counter() - start)
+    return write_report(comparisons, out, references, seconds)
 
 
 def _ilqg_line(comparison: Comparison, out: Path) -> dict[str, Any]:

@@ -57,7 +57,12 @@ def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
 def write_report(comparisons: list[Comparison], out: Path, references: dict[str, Any],
                  seconds: float) -> dict[str, Any]:
     runs_dir = out / "runs"
-    results = {"seconds": seconds, "comparisons": {}}
+    log = out / "invocations.jsonl"
+    invocations = ([json.loads(line) for line in log.read_text().splitlines() if line]
+                   if log.exists() else [{"seconds": seconds}])
+    results = {"seconds": seconds, "seconds_all_invocations":
+               sum(i["seconds"] for i in invocations), "invocations": len(invocations),
+               "comparisons": {}}
     for c in comparisons:
         summary = _summary(c, runs_dir)
         ref = references.get(c.name)
@@ -78,7 +83,9 @@ def _mean_sd(values: list[float]) -> str:
 
 
 def _markdown(results: dict[str, Any]) -> str:
-    lines = [f"Grid wall time (this invocation): {results['seconds']:.0f} s", ""]
+    lines = [f"Grid wall time: {results['seconds']:.0f} s this invocation, "
+             f"{results['seconds_all_invocations']:.0f} s over all "
+             f"{results['invocations']} invocations on this --out folder.", ""]
     for name, s in results["comparisons"].items():
         lines += [f"## {s['title']} (`{name}`, task {s['task']})", "",
                   "| method | setting | samples per iteration | final distance (mean ± sd "
