@@ -111,3 +111,31 @@ def test_propagated_moments_agree_with_sampling_the_same_model():
     joint = np.hstack([x, u])
     np.testing.assert_allclose(means[-1], joint.mean(0), atol=0.01)
     np.testing.assert_allclose(covs[-1], np.cov(joint.T), atol=0.01, rtol=0.1)
+
+
+def test_an_iteration_pools_the_rollouts_and_lowers_the_predicted_cost():
+    """PILCO on 2D insertion for 10 steps: the GP draws from every condition's
+    transitions (at most gp_points of them), and each controller's optimisation lowers
+    the expected cost it is judged by."""
+    from visuomotor import envs
+    from visuomotor.algorithms import make_algorithm
+    from visuomotor.config import BaselineConfig, from_dict
+
+    config = from_dict({
+        "name": "pilco", "task": "peg2d", "task_options": {"horizon": 10},
+        "algorithm": {"iterations": 1, "samples_per_condition": 2},
+        "initial_controller": {"initial_variance": 0.25},
+        "baseline": {"method": "pilco", "gp_points": 50, "gp_steps": 20, "policy_steps": 3}})
+    task = envs.make("peg2d", horizon=10)
+    algorithm = make_algorithm(config, task)
+    state = algorithm.initial_state()
+    metrics = algorithm.iterate(state)
+    algorithm.close()
+    # 4 conditions x 2 rollouts x 9 transitions = 72, capped at 50 (one condition has 18)
+    assert len(state.rollouts) == 4 and metrics["gp_points"] == 50
+    assert all(a < b for a, b in zip(metrics["predicted_cost"],
+                                     metrics["predicted_cost_before"], strict=True))
+    assert set(metrics["seconds"]) >= {"sampling", "gp", "policy", "total"}
+    bad = config.replace(baseline=BaselineConfig(method="pilco", gp_exclude=[9]))
+    with pytest.raises(ValueError, match="gp_exclude"):
+        make_algorithm(bad, task).gp_inputs()

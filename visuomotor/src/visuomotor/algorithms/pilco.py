@@ -27,7 +27,7 @@ from visuomotor.algorithms.trajectory_only import (
 )
 from visuomotor.baselines.pilco.gp import GPHyperparameters, fit_gp
 from visuomotor.baselines.pilco.lbfgs import lbfgs
-from visuomotor.baselines.pilco.propagation import expected_cost, propagate
+from visuomotor.baselines.pilco.propagation import controller_objective
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.dynamics import fit_initial_state
 
@@ -63,8 +63,9 @@ class PILCO(TrajectoryOptimization):
         start = time.perf_counter()
         timings = dict.fromkeys(self.STAGES, 0.0)
         timed = stage_timer(timings)
-        record: dict[str, list[float]] = {k: [] for k in
-                                          ("distance", "cost", "kl", "eta", "step_mult")}
+        record: dict[str, list[float]] = {k: [] for k in (
+            "distance", "cost", "kl", "eta", "step_mult", "predicted_cost_before",
+            "predicted_cost")}
         state.key, gp_key, *keys = jax.random.split(state.key, self.task.num_conditions + 2)
         batches = []
         for c, cs in enumerate(state.conditions):
@@ -77,12 +78,14 @@ class PILCO(TrajectoryOptimization):
         gp = timed("gp", self._fit_gp, state, gp_key)
         inputs = jnp.asarray(self.gp_inputs())
         for c, (cs, batch) in enumerate(zip(state.conditions, batches, strict=True)):
-            K, k, predicted = timed("policy", self._optimise, c, cs.controller, gp, inputs,
-                                    batch)
+            K, k, before, after = timed("policy", self._optimise, c, cs.controller, gp,
+                                        inputs, batch)
             cs.controller = LinearGaussianController.from_covariance(K, k, cs.controller.cov)
-            record["kl"].append(float("nan"))
-            record["eta"].append(float(predicted))  # the expected cost it reached
-            record["step_mult"].append(1.0)
+            # the GP's expected cost of the controller before and after its optimisation
+            record["predicted_cost_before"].append(float(before))
+            record["predicted_cost"].append(float(after))
+            for key, value in (("kl", float("nan")), ("eta", float("nan")), ("step_mult", 1.0)):
+                record[key].append(value)
         return self._finish_iteration(state, start, timings,
                                       record | {"gp_points": int(gp.inputs.shape[0])})
 
@@ -103,17 +106,16 @@ class PILCO(TrajectoryOptimization):
         return gp
 
     def _optimise(self, c: int, controller, gp, inputs, batch):
-        """Minimise the expected cost over (K, k) from the current controller's."""
+        """Minimise the expected cost over (K, k) from the current controller's: the new
+        (K, k) and the expected cost before and after."""
         x, ee, jac = (jnp.asarray(a) for a in (batch.x, batch.ee, batch.ee_jac))
         initial = fit_initial_state(x[:, 0], regularization=1e-6)
-        dX = self.task.dX
-        cost = self.costs[c]
+        data = (gp, inputs, controller.cov, initial.mean, initial.cov, self.costs[c], x, ee,
+                jac)
+        start = (controller.K, controller.k)
+        (K, k), after = lbfgs(controller_objective, start, self.config.baseline.policy_steps,
+                              *data)
+        return K, k, _objective(start, *data), after
 
-        def loss(params):
-            K, k = params
-            means, covs = propagate(gp, inputs, K, k, controller.cov, initial.mean, initial.cov)
-            return expected_cost(cost, means, covs, dX, x, ee, jac)
 
-        (K, k), value = lbfgs(loss, (controller.K, controller.k),
-                              self.config.baseline.policy_steps)
-        return K, k, value
+_objective = jax.jit(controller_objective)

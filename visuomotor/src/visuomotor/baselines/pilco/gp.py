@@ -103,7 +103,7 @@ def condition(hyper: GPHyperparameters, inputs, targets) -> GP:
 
 
 def _optimise(hyper, inputs, targets, steps):
-    params, _ = lbfgs(lambda h: neg_log_marginal_likelihood(h, inputs, targets), hyper, steps)
+    params, _ = lbfgs(neg_log_marginal_likelihood, hyper, steps, inputs, targets)
     return params
 
 
@@ -112,7 +112,8 @@ def predict(gp: GP, points) -> tuple[jax.Array, jax.Array]:
     """Predictive mean (m, E) and variance (m, E) of f at deterministic points (m, D)."""
     def one(log_ell, log_sf, beta, inv):
         k = se_kernel(points, gp.inputs, log_ell, log_sf)
-        return k @ beta, jnp.exp(2 * log_sf) - jnp.einsum("mi,ij,mj->m", k, inv, k)
+        # (k @ inv) * k summed, not einsum("mi,ij,mj->m"): that may build (m, n, n)
+        return k @ beta, jnp.exp(2 * log_sf) - jnp.sum((k @ inv) * k, axis=1)
 
     mean, var = jax.vmap(one)(gp.hyper.log_ell, gp.hyper.log_sf, gp.beta, gp.inv_kernel)
     return mean.T, var.T

@@ -56,3 +56,12 @@ def expected_cost(cost, means, covs, dX: int, real_x, real_ee, real_ee_jac) -> j
     Sxx, Suu, Sux = covs[:, :dX, :dX], covs[:, dX:, dX:], covs[:, dX:, :dX]
     return (jnp.sum(e.l) + 0.5 * jnp.sum(e.lxx * Sxx) + 0.5 * jnp.sum(e.luu * Suu)
             + jnp.sum(e.lux * Sux))
+
+
+def controller_objective(params, gp: GP, gp_inputs, action_cov, x0_mean, x0_cov, cost,
+                         real_x, real_ee, real_ee_jac) -> jax.Array:
+    """The expected total cost of the controller with mean params = (K, k) and the given
+    action covariance, from x_0 ~ N(x0_mean, x0_cov) (what PILCO minimises)."""
+    K, k = params
+    means, covs = propagate(gp, gp_inputs, K, k, action_cov, x0_mean, x0_cov)
+    return expected_cost(cost, means, covs, x0_mean.shape[0], real_x, real_ee, real_ee_jac)
