@@ -230,17 +230,22 @@ def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers
 
     ray_module = import_ray()
 
-    if not ray_module.is_initialized():
+    started = not ray_module.is_initialized()
+    if started:
         ray_module.init(address=ray_address, num_cpus=None if ray_address else workers,
                         include_dashboard=False, log_to_driver=False,
                         runtime_env={"env_vars": SINGLE_THREADED})
-    remote = ray_module.remote(num_cpus=1, max_retries=1)(_run_one)
-    pending = [remote.remote(c, str(runs_dir.resolve())) for c in configs]
-    while pending:
-        finished, pending = ray_module.wait(pending, num_returns=1)
-        ray_module.get(finished)  # raises the run's error, if any
-        bar.update(1)
-    bar.close()
+    try:
+        remote = ray_module.remote(num_cpus=1, max_retries=1)(_run_one)
+        pending = [remote.remote(c, str(runs_dir.resolve())) for c in configs]
+        while pending:
+            finished, pending = ray_module.wait(pending, num_returns=1)
+            ray_module.get(finished)  # raises the run's error, if any
+            bar.update(1)
+    finally:
+        bar.close()
+        if started:  # its workers hold a simulator and JAX each: give the memory back
+            ray_module.shutdown()
 
 
 def _metrics(runs_dir: Path, spec: RunSpec) -> list[dict[str, Any]]:
