@@ -26,21 +26,15 @@ from visuomotor.algorithms.trajectory_only import (
     TrainingState,
     TrajectoryOptimization,
     stage_timer,
+    step_costs,
 )
 from visuomotor.baselines import weights as rules
 from visuomotor.baselines.pseudo_samples import linearised_points, pseudo_rollouts
 from visuomotor.baselines.weighted_fit import fit_controller
-from visuomotor.costs import CostInputs
 from visuomotor.sampling import SampleBatch
 
 #: [baseline] method -> what it is, for messages and reports.
 METHODS = {"cem": "CEM", "rwr": "RWR", "reps": "REPS", "reps_pseudo": "REPS (pseudo-samples)"}
-
-
-@jax.jit
-def _step_costs(cost, x, u, ee, ee_jac):
-    """Per-step costs (N, T) of N trajectories."""
-    return jax.vmap(lambda *a: cost.value(CostInputs(*a)))(x, u, ee, ee_jac)
 
 
 class PolicySearch(TrajectoryOptimization):
@@ -83,7 +77,7 @@ class PolicySearch(TrajectoryOptimization):
         then any pseudo-samples)."""
         x, u = jnp.asarray(batch.x), jnp.asarray(batch.u)
         ee, ee_jac = jnp.asarray(batch.ee), jnp.asarray(batch.ee_jac)
-        costs = np.asarray(_step_costs(self.costs[c], x, u, ee, ee_jac))
+        costs = np.asarray(step_costs(self.costs[c], x, u, ee, ee_jac))
         if self.method != "reps_pseudo":
             return x, u, costs
         px, pu, pcosts = timed("pseudo_samples", self._pseudo_samples, c, cs, x, u, ee,
@@ -98,7 +92,7 @@ class PolicySearch(TrajectoryOptimization):
         px, pu = pseudo_rollouts(cs.controller, dynamics, initial,
                                  self.config.baseline.pseudo_samples, key)
         pee, pjac = linearised_points(px, x, ee, ee_jac)
-        return px, pu, _step_costs(self.costs[c], px, pu, pee, pjac)
+        return px, pu, step_costs(self.costs[c], px, pu, pee, pjac)
 
     def _weights(self, costs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Weights (N, T) and, for REPS, the temperatures eta (T,)."""

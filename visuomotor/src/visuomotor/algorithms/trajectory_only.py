@@ -319,8 +319,12 @@ class TrajectoryOptimization:
 
     def _sample_cost(self, c: int, batch: SampleBatch) -> float:
         """Mean over samples of the total cost of the trajectory."""
-        totals = [float(jnp.sum(self.costs[c].value(CostInputs(
-            jnp.asarray(batch.x[i]), jnp.asarray(batch.u[i]), jnp.asarray(batch.ee[i]),
-            jnp.asarray(batch.ee_jac[i]))))) for i in range(batch.num_samples)]
-        return float(np.mean(totals))
+        costs = step_costs(self.costs[c], *(jnp.asarray(a) for a in (
+            batch.x, batch.u, batch.ee, batch.ee_jac)))
+        return float(jnp.mean(jnp.sum(costs, axis=1)))
 
+
+@jax.jit
+def step_costs(cost, x, u, ee, ee_jac) -> jax.Array:
+    """Per-step costs (N, T) of N trajectories (x (N, T, dX), ...)."""
+    return jax.vmap(lambda *a: cost.value(CostInputs(*a)))(x, u, ee, ee_jac)
