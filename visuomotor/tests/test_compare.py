@@ -7,7 +7,14 @@ from pathlib import Path
 
 import pytest
 
-from visuomotor.compare import load_comparison, run_comparisons, sweep_specs
+from visuomotor.compare import (
+    load_comparison,
+    only_methods,
+    only_seeds,
+    run_comparisons,
+    run_metrics,
+    sweep_specs,
+)
 from visuomotor.config import ConfigError
 
 REDUCED = """
@@ -31,6 +38,14 @@ config = {algorithm = {iterations = 2, samples_per_condition = 5}, dynamics = {p
 label = "CEM (10)"
 config = {baseline = {method = "cem"}, algorithm = {iterations = 2, samples_per_condition = 10}}
 sweep = {"baseline.elite_fraction" = [0.2, 0.5]}
+
+[[methods]]
+label = "RWR, network (5)"
+metric = "policy_distance"
+[methods.config]
+baseline = {method = "rwr", policy = "network"}
+gps = {hidden = [10], train_steps = 50}
+algorithm = {iterations = 2, samples_per_condition = 5}
 """
 
 
@@ -54,10 +69,20 @@ def test_every_file_of_the_repository_loads():
     (REDUCED.replace("[0.2, 0.5]", "[]"), "non-empty list"),
     (REDUCED.replace("sweep_seeds = [0]", "sweep_seeds = [7]"), "among seeds"),
     (REDUCED.replace('label = "CEM (10)"', 'label = "GPS, GMM prior (5)"'), "share a label"),
+    (REDUCED.replace('metric = "policy_distance"', 'metric = "cost"'), "choose one of"),
 ])
 def test_bad_files_are_refused_before_anything_runs(tmp_path, text, message):
     with pytest.raises(ConfigError, match=message):
         load_comparison(_write(tmp_path, text))
+
+
+def test_a_grid_narrowed_to_some_methods_and_seeds(tmp_path):
+    comparison = load_comparison(_write(tmp_path, REDUCED))
+    narrowed = only_seeds(only_methods(comparison, ["gps", "Network"]), [1])
+    assert [m.label for m in narrowed.methods] == ["GPS, GMM prior (5)", "RWR, network (5)"]
+    assert narrowed.seeds == (1,) and narrowed.sweep_seeds == (1,)
+    with pytest.raises(ConfigError, match="no method's label contains any of 'PILCO'"):
+        only_methods(comparison, ["PILCO"])
 
 
 @pytest.mark.slow
@@ -66,7 +91,7 @@ def test_the_reduced_grid_on_ray(tmp_path):
     out = tmp_path / "out"
     results = run_comparisons([comparison], out, ray=True, workers=2, progress=False)
     summary = results["comparisons"]["tiny"]
-    assert set(summary["methods"]) == {"GPS, GMM prior (5)", "CEM (10)"}
+    assert set(summary["methods"]) == {"GPS, GMM prior (5)", "CEM (10)", "RWR, network (5)"}
     for m in summary["methods"].values():
         assert sorted(m["seeds"]) == [0, 1] and len(m["curves"]) == 2
         assert all(len(curve) == 2 for curve in m["curves"])
@@ -77,6 +102,13 @@ def test_the_reduced_grid_on_ray(tmp_path):
     assert chosen["final_distance"] == min(w["final_distance"] for w in sweeps)
     assert summary["methods"]["CEM (10)"]["setting"] == chosen["setting"]
     assert summary["ilqg"]["final_distance"] > 0
+    # the network method is measured on its network alone, not on its noisy samples
+    network = summary["methods"]["RWR, network (5)"]
+    assert network["metric"] == "policy_distance"
+    spec = next(s for s in sweep_specs(comparison) if s.method.label == "RWR, network (5)"
+                and s.seed == 0)
+    assert network["curves"][0][-1][1] == pytest.approx(
+        sum(run_metrics(out / "runs", spec)[-1]["policy_distance"]) / 2)
     for name in ("report.md", "results.json", "curves.png", "ilqg_tiny.json"):
         assert (out / name).stat().st_size > 0
     assert "CEM (10)" in (out / "report.md").read_text()

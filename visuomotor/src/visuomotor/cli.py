@@ -175,7 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
         "resumed: run the same command again to continue a grid.",
         epilog="examples (from the repository root):\n"
         "  visuomotor compare visuomotor/experiments/compare/*.toml --ray --workers 2\n"
-        "  visuomotor compare visuomotor/experiments/compare/octopus.toml --seeds 0",
+        "  visuomotor compare visuomotor/experiments/compare/octopus.toml --seeds 0\n"
+        "  visuomotor compare visuomotor/experiments/compare/swimmer.toml --methods GPS PILCO",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     comp.add_argument("files", type=Path, nargs="+", metavar="COMPARISON",
                       help="comparison files (experiments/compare/*.toml)")
@@ -183,6 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="folder for the runs and the report (default: runs/compare)")
     comp.add_argument("--seeds", type=int, nargs="+", metavar="S",
                       help="only these seeds (default: each file's)")
+    comp.add_argument("--methods", nargs="+", metavar="TEXT",
+                      help="only the methods whose label contains one of these "
+                      "(case-insensitive; e.g. --methods GPS PILCO)")
     comp.add_argument("--ray", action="store_true",
                       help="run the runs in parallel on Ray, one core each")
     comp.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
@@ -453,18 +457,15 @@ def _pipeline(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    import dataclasses
-
-    from visuomotor.compare import load_comparison, run_comparisons
+    from visuomotor.compare import load_comparison, only_methods, only_seeds, run_comparisons
     from visuomotor.config import ConfigError
 
     try:
         comparisons = [load_comparison(path) for path in args.files]
         if args.seeds:
-            comparisons = [dataclasses.replace(
-                c, seeds=tuple(args.seeds),
-                sweep_seeds=tuple(s for s in c.sweep_seeds if s in args.seeds)
-                or tuple(args.seeds[:1])) for c in comparisons]
+            comparisons = [only_seeds(c, args.seeds) for c in comparisons]
+        if args.methods:
+            comparisons = [only_methods(c, args.methods) for c in comparisons]
         if args.workers < 1:
             raise ConfigError(f"--workers {args.workers}: use 1 or more")
     except (ConfigError, ValueError) as error:

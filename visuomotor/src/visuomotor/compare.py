@@ -22,6 +22,7 @@ runs go to Ray workers, one core each.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import re
 import time
@@ -39,11 +40,18 @@ SINGLE_THREADED = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false "
                                 "intra_op_parallelism_threads=1", "MUJOCO_GL": "egl"}
 
 
+#: What a method's curve and final value measure: the distance of its samples (the
+#: controllers' rollouts), or of its network alone (`metric = "policy_distance"`: guided
+#: policy search's network, CEM's and RWR's on a network).
+METRICS = ("distance", "policy_distance")
+
+
 @dataclass(frozen=True)
 class Method:
     label: str
     config: dict[str, Any]
     sweep: dict[str, list[Any]] = field(default_factory=dict)
+    metric: str = "distance"
 
     @property
     def slug(self) -> str:
@@ -122,15 +130,19 @@ def load_comparison(path: str | Path) -> Comparison:
     methods = []
     for i, m in enumerate(raw["methods"]):
         where = f"{path}: methods[{i}] ({m.get('label', 'no label')!r})"
-        extra = sorted(set(m) - {"label", "config", "sweep"})
+        extra = sorted(set(m) - {"label", "config", "sweep", "metric"})
         if "label" not in m or extra:
-            raise ConfigError(f"{where}: needs a label, and only label, config, sweep "
-                              f"(found {', '.join(extra) or 'no label'}).")
+            raise ConfigError(f"{where}: needs a label, and only label, config, sweep, "
+                              f"metric (found {', '.join(extra) or 'no label'}).")
+        if m.get("metric", "distance") not in METRICS:
+            raise ConfigError(f"{where}: metric {m['metric']!r}: choose one of "
+                              f"{', '.join(METRICS)}")
         sweep = m.get("sweep", {})
         for key, values in sweep.items():
             if not isinstance(values, list) or not values:
                 raise ConfigError(f"{where}: sweep.{key} must be a non-empty list of values")
-        methods.append(Method(m["label"], m.get("config", {}), sweep))
+        methods.append(Method(m["label"], m.get("config", {}), sweep,
+                              m.get("metric", "distance")))
     if len({m.slug for m in methods}) != len(methods):
         raise ConfigError(f"{path}: two methods share a label. Fix: label each differently.")
     seeds = tuple(raw.get("seeds", (0, 1, 2)))
@@ -147,6 +159,24 @@ def load_comparison(path: str | Path) -> Comparison:
         for setting in method.settings():
             run_config(comparison, method, setting, seeds[0])
     return comparison
+
+
+def only_seeds(comparison: Comparison, seeds: list[int]) -> Comparison:
+    """The comparison on `seeds` alone (its sweeps on those of its sweep seeds among
+    them, else on the first)."""
+    sweep = tuple(s for s in comparison.sweep_seeds if s in seeds) or tuple(seeds[:1])
+    return dataclasses.replace(comparison, seeds=tuple(seeds), sweep_seeds=sweep)
+
+
+def only_methods(comparison: Comparison, patterns: list[str]) -> Comparison:
+    """The comparison's methods whose label contains one of `patterns` (any case)."""
+    wanted = [p.lower() for p in patterns]
+    kept = tuple(m for m in comparison.methods if any(p in m.label.lower() for p in wanted))
+    if not kept:
+        raise ConfigError(f"{comparison.source}: no method's label contains any of "
+                          f"{', '.join(map(repr, patterns))}. Its methods: "
+                          f"{'; '.join(m.label for m in comparison.methods)}")
+    return dataclasses.replace(comparison, methods=kept)
 
 
 def _set_dotted(tree: dict[str, Any], key: str, value: Any) -> None:
@@ -192,9 +222,9 @@ def sweep_specs(comparison: Comparison) -> list[RunSpec]:
     return specs
 
 
-def final_distance(metrics: list[dict[str, Any]]) -> float:
-    """Mean over conditions of the last iteration's distance."""
-    return float(np.mean(metrics[-1]["distance"])) if metrics else float("inf")
+def final_distance(metrics: list[dict[str, Any]], metric: str = "distance") -> float:
+    """Mean over conditions of the last iteration's distance (`metric`)."""
+    return float(np.mean(metrics[-1][metric])) if metrics else float("inf")
 
 
 # -- running ------------------------------------------------------------------------------
@@ -248,7 +278,8 @@ def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers
             ray_module.shutdown()
 
 
-def _metrics(runs_dir: Path, spec: RunSpec) -> list[dict[str, Any]]:
+def run_metrics(runs_dir: Path, spec: RunSpec) -> list[dict[str, Any]]:
+    """The metrics of a spec's run (empty if it has not started)."""
     from visuomotor.runs import Run
 
     return Run(runs_dir / spec.config.name).metrics()
@@ -264,7 +295,7 @@ def best_settings(comparison: Comparison, runs_dir: Path) -> dict[str, dict[str,
         key = json.dumps(spec.setting, sort_keys=True)
         settings[(spec.method.slug, key)] = spec.setting
         scores.setdefault(spec.method.slug, {}).setdefault(key, []).append(
-            final_distance(_metrics(runs_dir, spec)))
+            final_distance(run_metrics(runs_dir, spec), spec.method.metric))
     return {slug: settings[(slug, min(by, key=lambda k: np.mean(by[k])))]
             for slug, by in scores.items()}
 

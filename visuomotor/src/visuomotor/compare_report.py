@@ -14,41 +14,42 @@ from visuomotor.compare import (
     best_settings,
     final_distance,
     final_specs,
-    run_config,
+    run_metrics,
     setting_label,
+    sweep_specs,
 )
 
 
 def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
-    from visuomotor.runs import Run
-
     methods = {}
     for spec in final_specs(comparison, runs_dir):
-        metrics = Run(runs_dir / spec.config.name).metrics()
+        metrics, metric = run_metrics(runs_dir, spec), spec.method.metric
         entry = methods.setdefault(spec.method.label, {
-            "setting": spec.setting_label, "seeds": [], "final_distance": [],
+            "setting": spec.setting_label, "metric": metric, "seeds": [], "final_distance": [],
             "wall_time": [], "seconds_per_iteration": [], "curves": [],
             "samples_per_iteration": spec.config.algorithm.samples_per_condition})
         if not metrics:
             continue
         conditions = len(metrics[0]["distance"])
         entry["seeds"].append(spec.seed)
-        entry["final_distance"].append(final_distance(metrics))
+        entry["final_distance"].append(final_distance(metrics, metric))
         entry["wall_time"].append(metrics[-1]["wall_time"])
         entry["seconds_per_iteration"].append(metrics[-1]["wall_time"] / len(metrics))
         entry["total_samples"] = metrics[-1]["samples_per_condition"] * conditions
         entry["curves"].append([[m["samples_per_condition"] * conditions,
-                                 float(np.mean(m["distance"]))] for m in metrics])
+                                 float(np.mean(m[metric]))] for m in metrics])
     sweeps = []
     best = best_settings(comparison, runs_dir)
+    by_setting: dict[tuple[str, str], list[float]] = {}
+    for spec in sweep_specs(comparison):
+        if spec.method.sweep and spec.seed in comparison.sweep_seeds:
+            by_setting.setdefault((spec.method.label, spec.setting_label), []).append(
+                final_distance(run_metrics(runs_dir, spec), spec.method.metric))
     for m in comparison.methods:
-        if not m.sweep:
-            continue
-        for setting in m.settings():
-            values = [final_distance(Run(runs_dir / run_config(comparison, m, setting, s).name)
-                                     .metrics()) for s in comparison.sweep_seeds]
+        for setting in m.settings() if m.sweep else []:
             sweeps.append({"method": m.label, "setting": setting_label(setting),
-                           "final_distance": float(np.mean(values)),
+                           "final_distance": float(np.mean(
+                               by_setting[(m.label, setting_label(setting))])),
                            "chosen": setting == best[m.slug]})
     return {"title": comparison.title, "task": comparison.task, "methods": methods,
             "sweeps": sweeps}
@@ -76,6 +77,10 @@ def write_report(comparisons: list[Comparison], out: Path, references: dict[str,
     return results
 
 
+#: Table words for each `compare.METRICS`.
+MEASURED_ON = {"distance": "its samples", "policy_distance": "the network alone"}
+
+
 def _mean_sd(values: list[float]) -> str:
     if not values:
         return "—"
@@ -88,17 +93,20 @@ def _markdown(results: dict[str, Any]) -> str:
              f"{results['invocations']} invocations on this --out folder.", ""]
     for name, s in results["comparisons"].items():
         lines += [f"## {s['title']} (`{name}`, task {s['task']})", "",
-                  "| method | setting | samples per iteration | final distance (mean ± sd "
-                  "over seeds) | seeds | total samples | wall time per run | per iteration |",
-                  "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: |"]
+                  "| method | setting | measured on | samples per iteration | final distance "
+                  "(mean ± sd over seeds) | seeds | total samples | wall time per run | "
+                  "per iteration |",
+                  "| --- | --- | --- | ---: | --- | ---: | ---: | ---: | ---: |"]
         for label, m in s["methods"].items():
             wall = f"{np.mean(m['wall_time']):.0f} s" if m["wall_time"] else "—"
             per = f"{np.mean(m['seconds_per_iteration']):.1f} s" if m["wall_time"] else "—"
-            lines.append(f"| {label} | {m['setting']} | {m['samples_per_iteration']} | "
+            lines.append(f"| {label} | {m['setting']} | {MEASURED_ON[m['metric']]} | "
+                         f"{m['samples_per_iteration']} | "
                          f"{_mean_sd(m['final_distance'])} | {len(m['seeds'])} | "
                          f"{m.get('total_samples', '—')} | {wall} | {per} |")
         if "ilqg" in s:
-            lines.append(f"| iLQG, true model | — | — | {s['ilqg']['final_distance']:.3f} "
+            lines.append(f"| iLQG, true model | — | its controllers | — | "
+                         f"{s['ilqg']['final_distance']:.3f} "
                          f"| — | {s['ilqg']['rollouts']} noise-free | — | — |")
         if s["sweeps"]:
             lines += ["", "Sweeps (final distance, mean over the sweep seeds; * chosen):", "",
@@ -111,7 +119,8 @@ def _markdown(results: dict[str, Any]) -> str:
 
 def plot_curves(results: dict[str, Any], path: Path) -> None:
     """One panel per comparison: each method's best setting, distance vs total samples,
-    mean over seeds with the range shaded; iLQG's line dashed."""
+    mean over seeds with the range shaded (dash-dotted: a network alone); iLQG's line
+    dashed."""
     from visuomotor.viz import _pyplot
 
     plt = _pyplot()
@@ -124,7 +133,8 @@ def plot_curves(results: dict[str, Any], path: Path) -> None:
             length = min(len(c) for c in m["curves"])
             curves = np.array([c[:length] for c in m["curves"]])  # (seeds, iterations, 2)
             xs, ys = curves[0, :, 0], curves[:, :, 1]
-            (line,) = ax.plot(xs, ys.mean(0), lw=2, label=label)
+            (line,) = ax.plot(xs, ys.mean(0), lw=2, label=label,
+                              ls="-." if m["metric"] == "policy_distance" else "-")
             ax.fill_between(xs, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.15)
         if "ilqg" in s:
             ax.axhline(s["ilqg"]["final_distance"], ls="--", color="k", lw=1,

@@ -116,6 +116,14 @@ class BaselineConfig:
     #: "none" (the learner [gps] names), "cem", "rwr", "reps", "reps_pseudo" (REPS with
     #: pseudo-samples from fitted linear dynamics) or "pilco".
     method: str = "none"
+    #: What CEM and RWR optimise: "controller" (the time-varying linear-Gaussian
+    #: controllers) or "network" (the [gps] network, full state: `hidden`, `activation`,
+    #: trained as the policy step's `train_steps`, `batch_size`, `learning_rate`).
+    policy: str = "controller"
+    #: CEM on a network: the initial standard deviation of every parameter, and the
+    #: constant spread added to the elite's so the search does not collapse.
+    param_std: float = 0.05
+    param_extra_std: float = 0.005
     #: CEM: the fraction of episodes (by total cost) the controller is refitted to.
     elite_fraction: float = 0.2
     #: RWR: weights exp(-temperature * cost-to-go / its range over the samples).

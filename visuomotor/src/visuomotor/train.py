@@ -10,8 +10,10 @@ from tqdm import tqdm
 
 from visuomotor import envs, viz
 from visuomotor.algorithms import make_algorithm
+from visuomotor.algorithms.network_search import NetworkSearchState
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import rollout
+from visuomotor.gps import PolicyInputs, network_rollout
 from visuomotor.runs import Run
 from visuomotor.sampling import controller_policy
 
@@ -37,8 +39,7 @@ def train(config: ExperimentConfig, runs_dir: str | os.PathLike[str] = "runs", *
                 run.log(metrics)
                 _save_controllers(run, state)
                 run.save_checkpoint(state)
-                bar.set_postfix(distance=f"{np.mean(metrics['distance']):.3f}",
-                                kl=f"{np.mean(metrics['kl']):.1f}")
+                bar.set_postfix(_progress_fields(metrics))
                 bar.update(1)
     finally:
         algorithm.close()
@@ -47,6 +48,17 @@ def train(config: ExperimentConfig, runs_dir: str | os.PathLike[str] = "runs", *
     if video:
         write_video(task, state, run.path / "final_controllers.gif")
     return run
+
+
+def _progress_fields(metrics: dict) -> dict[str, str]:
+    """The progress bar's: the samples' distance, the network's, and the KL step where
+    the learner has them."""
+    fields = {"distance": f"{np.mean(metrics['distance']):.3f}"}
+    if metrics.get("policy_distance"):
+        fields["network"] = f"{np.mean(metrics['policy_distance']):.3f}"
+    if "kl" in metrics:
+        fields["kl"] = f"{np.nanmean(metrics['kl']):.1f}"
+    return fields
 
 
 def _save_controllers(run: Run, state) -> None:
@@ -61,20 +73,28 @@ def _save_controllers(run: Run, state) -> None:
 
 
 def write_video(task, state, path: Path, size: int = 160, max_frames: int = 80) -> None:
-    """A GIF of the final controllers without noise, the conditions side by side."""
+    """A GIF of the final controllers without noise, the conditions side by side (of
+    the network's mean for CEM and RWR on a network: their controllers only started it)."""
     agent = task.make_agent()
     every = max(1, task.T // max_frames)
     strips = []
     for c, cs in enumerate(state.conditions):
         frames = []
-        policy = controller_policy(cs.controller, np.zeros((task.T, task.dU)))
 
-        def recording(t, obs, policy=policy, frames=frames):
+        def record(t, obs, frames=frames):
             if t % every == 0:
                 frames.append(agent.render(size, size))
-            return policy(t, obs)
 
-        rollout(agent, recording, c)
+        if isinstance(state, NetworkSearchState):
+            network_rollout(state.policy, agent, c, PolicyInputs(), on_step=record)
+        else:
+            policy = controller_policy(cs.controller, np.zeros((task.T, task.dU)))
+
+            def recording(t, obs, policy=policy, record=record):
+                record(t, obs)
+                return policy(t, obs)
+
+            rollout(agent, recording, c)
         strips.append(frames)
     frames = [np.concatenate(row, axis=1) for row in zip(*strips, strict=True)]
     viz.save_gif(frames, path, fps=max(1, round(1 / (task.dt * every))))

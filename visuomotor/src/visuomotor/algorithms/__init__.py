@@ -1,15 +1,17 @@
 """Learning algorithms: trajectory optimisation only (controllers), BADMM guided policy
 search (controllers and a network policy), iLQG with the true model, and the prior
-methods of the paper's comparison (CEM, RWR, REPS, PILCO)."""
+methods of the paper's comparison (CEM, RWR, REPS, PILCO; CEM and RWR on networks too)."""
 
 from visuomotor.algorithms.badmm_gps import BADMMGPS, MDGPS
 from visuomotor.algorithms.ilqg import ILQGResult, ilqg, ilqg_reference, true_dynamics
+from visuomotor.algorithms.network_search import NetworkPolicySearch
 from visuomotor.algorithms.pilco import PILCO
 from visuomotor.algorithms.policy_search import PolicySearch
 from visuomotor.algorithms.trajectory_only import TrajectoryOptimization, task_cost
 
-__all__ = ["BADMMGPS", "MDGPS", "PILCO", "ILQGResult", "PolicySearch", "TrajectoryOptimization",
-           "ilqg", "ilqg_reference", "make_algorithm", "task_cost", "true_dynamics"]
+__all__ = ["BADMMGPS", "MDGPS", "PILCO", "ILQGResult", "NetworkPolicySearch", "PolicySearch",
+           "TrajectoryOptimization", "ilqg", "ilqg_reference", "make_algorithm", "task_cost",
+           "true_dynamics"]
 
 
 def make_algorithm(config, task) -> TrajectoryOptimization:
@@ -19,6 +21,11 @@ def make_algorithm(config, task) -> TrajectoryOptimization:
             raise ValueError(f"baseline.method = {config.baseline.method!r} and gps.method = "
                              f"{config.gps.method!r}: a run is one or the other. Fix: drop "
                              "one of them.")
+        if config.baseline.policy not in ("controller", "network"):
+            raise ValueError(f"baseline.policy = {config.baseline.policy!r}: choose "
+                             "'controller' or 'network'")
+        if config.baseline.policy == "network":
+            return NetworkPolicySearch(config, task)
         if config.baseline.method == "pilco":
             return PILCO(config, task)
         return PolicySearch(config, task)

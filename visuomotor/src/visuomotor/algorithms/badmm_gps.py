@@ -38,7 +38,6 @@ from visuomotor import gps, trajopt
 from visuomotor.algorithms.trajectory_only import (
     TrainingState,
     TrajectoryOptimization,
-    stage_timer,
 )
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import Task
@@ -141,10 +140,8 @@ class BADMMGPS(TrajectoryOptimization):
                         policy=policy, duals=duals, policy_priors=priors)
 
     def iterate(self, state: GPSState) -> dict[str, Any]:
-        start = time.perf_counter()
-        timings = dict.fromkeys(self.STAGES, 0.0)
+        start, timings, timed = self._start_iteration()
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
-        timed = stage_timer(timings)
         self._linearizations.clear()
         self._observations.clear()
         fits, samples = [], []
@@ -193,18 +190,8 @@ class BADMMGPS(TrajectoryOptimization):
         record["trajopt_failed"] = [r is None for r in results]
 
         t = time.perf_counter()
-        train = [gps.network_alone(state.policy, self.agent, c, self.inputs, self.task)
-                 for c in range(self.task.num_conditions)]
-        test = [] if self.test_task is None else [
-            gps.network_alone(state.policy, self.test_agent, c, self.inputs, self.test_task)
-            for c in range(self.test_task.num_conditions)]
-        # (held-out observations are measured on the held-out task: its own holes)
-        evaluation = {"policy_distance": [self.task.distance(o) for o in train],
-                      "policy_test_distance": [self.test_task.distance(o) for o in test]}
-        if self.task.goal == "travel":
-            evaluation |= {"policy_travelled": [self.task.travelled(o) for o in train],
-                           "policy_test_travelled": [self.test_task.travelled(o)
-                                                     for o in test]}
+        evaluation = gps.network_evaluation(state.policy, self.inputs, self.task, self.agent,
+                                            self.test_task, self.test_agent)
         timings["evaluation"] = time.perf_counter() - t
 
         return self._finish_iteration(state, start, timings, record | evaluation | {

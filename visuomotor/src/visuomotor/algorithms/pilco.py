@@ -12,7 +12,6 @@ kept as it started.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,7 +22,6 @@ import numpy as np
 from visuomotor.algorithms.trajectory_only import (
     TrainingState,
     TrajectoryOptimization,
-    stage_timer,
 )
 from visuomotor.baselines.pilco.gp import GPHyperparameters, fit_gp
 from visuomotor.baselines.pilco.lbfgs import lbfgs
@@ -60,9 +58,7 @@ class PILCO(TrajectoryOptimization):
 
     def iterate(self, state: PILCOState) -> dict[str, Any]:
         cfg = self.config.algorithm
-        start = time.perf_counter()
-        timings = dict.fromkeys(self.STAGES, 0.0)
-        timed = stage_timer(timings)
+        start, timings, timed = self._start_iteration()
         record: dict[str, list[float]] = {k: [] for k in (
             "distance", "cost", "kl", "eta", "step_mult", "predicted_cost_before",
             "predicted_cost")}

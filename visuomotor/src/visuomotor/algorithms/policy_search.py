@@ -14,7 +14,6 @@ is used only for pseudo-samples.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import jax
@@ -25,7 +24,6 @@ from visuomotor.algorithms.trajectory_only import (
     ConditionState,
     TrainingState,
     TrajectoryOptimization,
-    stage_timer,
     step_costs,
 )
 from visuomotor.baselines import weights as rules
@@ -52,9 +50,7 @@ class PolicySearch(TrajectoryOptimization):
 
     def iterate(self, state: TrainingState) -> dict[str, Any]:
         cfg = self.config.algorithm
-        start = time.perf_counter()
-        timings = dict.fromkeys(self.STAGES, 0.0)
-        timed = stage_timer(timings)
+        start, timings, timed = self._start_iteration()
         record: dict[str, list[float]] = {k: [] for k in
                                           ("distance", "cost", "kl", "eta", "step_mult")}
         state.key, *keys = jax.random.split(state.key, 2 * self.task.num_conditions + 1)

@@ -231,12 +231,10 @@ class TrajectoryOptimization:
         (each stage waits for its JAX results, so the time is its own) and the total.
         Conditions run one after another: running them on a thread pool was ~1.8x faster
         on 2 cores but deadlocked XLA's CPU thread pool inside EM."""
-        start = time.perf_counter()
-        timings = dict.fromkeys(self.STAGES, 0.0)
+        start, timings, timed = self._start_iteration()
         record: dict[str, list[float]] = {k: [] for k in
                                           ("distance", "cost", "kl", "eta", "step_mult")}
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
-        timed = stage_timer(timings)
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
             result = timed("trajopt", self._step, cs, expansion, dynamics, initial)
@@ -248,6 +246,12 @@ class TrajectoryOptimization:
             record["eta"].append(cs.eta)
             record["step_mult"].append(cs.step_mult)
         return self._finish_iteration(state, start, timings, record)
+
+    def _start_iteration(self) -> tuple[float, dict[str, float], Any]:
+        """The iteration's start time, its stage times (all zero) and `stage_timer`'s
+        function that adds to them."""
+        timings = dict.fromkeys(self.STAGES, 0.0)
+        return time.perf_counter(), timings, stage_timer(timings)
 
     def _finish_iteration(self, state: TrainingState, start: float,
                           timings: dict[str, float], record: dict[str, Any]) -> dict[str, Any]:

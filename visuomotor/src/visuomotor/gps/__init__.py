@@ -20,8 +20,14 @@ from visuomotor.gps.badmm import (
 from visuomotor.gps.linearize import linearize_policy
 from visuomotor.gps.observations import PolicyInputs
 from visuomotor.gps.policy_prior import PolicyPrior
-from visuomotor.gps.rollouts import compiled_mean, network_alone, network_rollout
+from visuomotor.gps.rollouts import (
+    compiled_mean,
+    network_alone,
+    network_evaluation,
+    network_rollout,
+)
 
 __all__ = ["ALPHA", "NU_INITIAL", "PolicyInputs", "PolicyPrior", "compiled_mean", "dual_cost",
-           "dual_step", "linearize_policy", "network_alone", "network_rollout", "trajectory_cost",
+           "dual_step", "linearize_policy", "network_alone", "network_evaluation",
+           "network_rollout", "trajectory_cost",
            "update_nu"]

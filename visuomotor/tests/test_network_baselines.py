@@ -1,0 +1,111 @@
+"""CEM and RWR on a network policy: their updates on problems with known answers, and
+each learner on the octopus."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from visuomotor.baselines.network_updates import (
+    candidate_parameters,
+    elite_gaussian,
+    flat_parameters,
+    set_flat_parameters,
+    weighted_regression,
+)
+from visuomotor.policy import GaussianPolicy, TrainingSettings
+
+
+def test_cem_in_parameter_space_finds_the_bottom_of_a_quadratic_bowl():
+    bottom = np.array([1.5, -2.0, 0.5, 3.0])
+    mean, std = np.zeros(4), np.full(4, 2.0)
+    key = jax.random.PRNGKey(0)
+    for _ in range(40):
+        key, sub = jax.random.split(key)
+        candidates = candidate_parameters(sub, mean, std, 30)
+        costs = np.sum((candidates - bottom) ** 2, axis=1)
+        mean, std = elite_gaussian(candidates, costs, 0.2, extra_std=0.05)
+    np.testing.assert_allclose(mean, bottom, atol=0.1)
+    assert np.all(std < 0.1)  # the extra spread alone is 0.05
+
+
+def test_elite_gaussian_keeps_the_cheapest_and_widens_by_the_extra_spread():
+    candidates = np.array([[0.0], [10.0], [2.0], [4.0], [100.0]])
+    costs = np.array([0.0, 5.0, 1.0, 2.0, 9.0])
+    mean, std = elite_gaussian(candidates, costs, 0.4, extra_std=3.0)  # 2 elites: 0 and 2
+    np.testing.assert_allclose(mean, [1.0])
+    np.testing.assert_allclose(std, [np.sqrt(1.0 + 9.0)])
+    with pytest.raises(ValueError, match="elite_fraction"):
+        elite_gaussian(candidates, costs, 0.0, 0.0)
+
+
+def test_flat_parameters_round_trip():
+    policy = GaussianPolicy.mlp(3, 2, (5,), seed=1)
+    flat, unravel = flat_parameters(policy)
+    assert flat.shape == (3 * 5 + 5 + 5 * 2 + 2,)
+    set_flat_parameters(policy, flat + 1.0, unravel)
+    np.testing.assert_allclose(flat_parameters(policy)[0], flat + 1.0, rtol=1e-6)
+
+
+def test_weighted_regression_follows_the_weighted_samples():
+    """Half the pairs act u = A o + noise, half u = B o; weights on the first half only:
+    the linear network becomes A and its covariance the noise's."""
+    rng = np.random.default_rng(0)
+    A, B = np.array([[1.0, -2.0, 0.5]]), np.array([[-3.0, 0.0, 1.0]])
+    o = rng.normal(size=(4000, 3))
+    noise = 0.3 * rng.normal(size=(4000, 1))
+    u = np.where(np.arange(4000)[:, None] < 2000, o @ A.T, o @ B.T) + noise
+    w = (np.arange(4000) < 2000).astype(float)
+    policy = GaussianPolicy.mlp(3, 1, (), seed=0)
+    settings = TrainingSettings(steps=3000, batch_size=None, learning_rate=1e-2,
+                                weight_decay=0.0)
+    effective = weighted_regression(policy, o, u, w, settings, ridge=0.0, min_variance=0.0)
+    assert effective == pytest.approx(2000)
+    probe = rng.normal(size=(50, 3))
+    np.testing.assert_allclose(np.asarray(policy.mean(probe)), probe @ A.T, atol=0.02)
+    np.testing.assert_allclose(np.asarray(policy.cov.get_value()), [[0.09]], rtol=0.1)
+    with pytest.raises(ValueError, match="non-negative"):
+        weighted_regression(policy, o, u, -w, settings)
+
+
+@pytest.mark.parametrize("method", ["cem", "rwr"])
+def test_each_network_method_lowers_the_octopus_cost(method, tmp_path):
+    from visuomotor.config import from_dict
+    from visuomotor.train import train
+
+    config = from_dict({
+        "name": method, "task": "octopus", "task_options": {"horizon": 20},
+        "algorithm": {"iterations": 5, "samples_per_condition": 10},
+        "dynamics": {"prior": "none"},
+        "initial_controller": {"stiffness": 0.0, "initial_variance": 0.1,
+                               "hold_torque": False},
+        "gps": {"hidden": [20], "activation": "softplus", "train_steps": 300},
+        "baseline": {"method": method, "policy": "network"}})
+    run = train(config, tmp_path, progress=False, video=False)
+    metrics = run.metrics()
+    assert [m["samples_per_condition"] for m in metrics] == [10, 20, 30, 40, 50]
+    assert np.mean(metrics[-1]["cost"]) < np.mean(metrics[0]["cost"])
+    assert len(metrics[-1]["policy_distance"]) == 2  # the network alone, both conditions
+    assert len(metrics[-1]["policy_test_distance"]) == 2
+    assert (run.path / "policy.npz").exists()
+
+
+def test_network_search_refuses_what_it_cannot_do():
+    from visuomotor import envs
+    from visuomotor.algorithms import make_algorithm
+    from visuomotor.config import from_dict
+
+    task = envs.make("octopus", horizon=5)
+
+    def config(**baseline_and_rest):
+        sampling = baseline_and_rest.pop("sampling", {})
+        return from_dict({"name": "x", "task": "octopus", "sampling": sampling,
+                          "baseline": {"policy": "network", **baseline_and_rest}})
+
+    with pytest.raises(ValueError, match="for cem and rwr"):
+        make_algorithm(config(method="reps"), task)
+    with pytest.raises(ValueError, match="samples in this process"):
+        make_algorithm(config(method="cem", sampling={"workers": 2}), task)
+    with pytest.raises(ValueError, match="'controller' or 'network'"):
+        make_algorithm(config(method="cem", policy="both"), task)
