@@ -1,6 +1,5 @@
 """Short versions of the network-policy learning results (full runs: docs/benchmarks.md)."""
 
-import dataclasses
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -19,14 +18,8 @@ EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 @pytest.mark.slow
 def test_the_swimmer_network_swims_2_m_in_20_s():
     """Two BADMM iterations from the iLQG demonstration: the network alone, without
-    noise or controller, covers the 2 m goal on the training and the held-out starts.
-    Shorter than the experiment file (half the demonstration's iLQG iterations, a third
-    of the policy step's Adam steps: 2.4 m instead of 6.6, in a third of the time)."""
+    noise or controller, covers the 2 m goal on the training and the held-out starts."""
     config = load_config(EXPERIMENTS / "swimmer_badmm.toml")
-    config = dataclasses.replace(
-        config, gps=dataclasses.replace(config.gps, train_steps=1000),
-        initial_controller=dataclasses.replace(config.initial_controller,
-                                               demonstration_iterations=60))
     task = envs.make(config.task)
     algorithm = make_algorithm(config, task)
     state = algorithm.initial_state()
