@@ -35,7 +35,6 @@ from visuomotor import gps
 from visuomotor.algorithms.trajectory_only import (
     TrainingState,
     TrajectoryOptimization,
-    step_costs,
 )
 from visuomotor.baselines import network_updates as updates
 from visuomotor.baselines import weights as rules
@@ -169,7 +168,3 @@ class NetworkPolicySearch(TrajectoryOptimization):
               np.concatenate(actions), np.concatenate(weights), self.training, b.ridge,
               b.min_variance)
         return batches
-
-    def _step_costs(self, c: int, batch: SampleBatch) -> jax.Array:
-        return step_costs(self.costs[c], *(jnp.asarray(a) for a in (
-            batch.x, batch.u, batch.ee, batch.ee_jac)))

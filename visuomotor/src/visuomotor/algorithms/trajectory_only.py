@@ -321,11 +321,14 @@ class TrajectoryOptimization:
                                            ee_jac=batch.ee_jac[i, -1], condition=c))
             for i in range(batch.num_samples)]))
 
+    def _step_costs(self, c: int, batch: SampleBatch) -> jax.Array:
+        """Condition c's per-step costs (N, T) of the batch's samples."""
+        return step_costs(self.costs[c], *(jnp.asarray(a) for a in (
+            batch.x, batch.u, batch.ee, batch.ee_jac)))
+
     def _sample_cost(self, c: int, batch: SampleBatch) -> float:
         """Mean over samples of the total cost of the trajectory."""
-        costs = step_costs(self.costs[c], *(jnp.asarray(a) for a in (
-            batch.x, batch.u, batch.ee, batch.ee_jac)))
-        return float(jnp.mean(jnp.sum(costs, axis=1)))
+        return float(jnp.mean(jnp.sum(self._step_costs(c, batch), axis=1)))
 
 
 @jax.jit
