@@ -31,7 +31,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import nnx
 
 from visuomotor import gps, trajopt
@@ -267,18 +266,9 @@ class BADMMGPS(TrajectoryOptimization):
         states; set its covariance in closed form. Returns the weighted loss on all pairs
         before and after."""
         policy = state.policy
-        obs, targets, precisions = [], [], []
-        for c, (cs, batch) in enumerate(zip(state.conditions, samples, strict=True)):
-            K, k = np.asarray(cs.controller.K), np.asarray(cs.controller.k)
-            x = batch.x  # (N, T, dX)
-            o = self._observations[c]  # (N, T, dO)
-            obs.append(np.asarray(o).reshape(-1, o.shape[-1]))
-            targets.append((np.einsum("tux,ntx->ntu", K, x) + k[None]).reshape(-1, k.shape[-1]))
-            precision = np.asarray(cs.controller.inv_cov)
-            precisions.append(np.broadcast_to(precision[None], (x.shape[0], *precision.shape))
-                              .reshape(-1, *precision.shape[1:]))
-        pairs = (jnp.asarray(np.concatenate(obs)), jnp.asarray(np.concatenate(targets)),
-                 jnp.asarray(np.concatenate(precisions)))
+        pairs = gps.controller_pairs([cs.controller for cs in state.conditions],
+                                     [batch.x for batch in samples],
+                                     [self._observations[c] for c in range(len(samples))])
         before = dataset_loss(policy, *pairs) if bool(policy.normalized.get_value()) \
             else float("nan")  # (a first fit sets the normalisation: no "before" yet)
         frozen = state.iteration < self.config.gps.frozen_vision_iterations

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from visuomotor import gps
@@ -110,20 +109,14 @@ class NetworkPolicySearch(TrajectoryOptimization):
         """Iteration 0: the network fitted to the initial controllers' samples."""
         cfg = self.config.algorithm
         keys = jax.random.split(key, self.task.num_conditions)
-        batches, obs, targets, precisions = [], [], [], []
-        for c, cs in enumerate(state.conditions):
-            batch = timed("sampling", self.sampler.sample, c, cs.controller,
-                          cfg.samples_per_condition, keys[c], cfg.noise_sigma)
-            K, k = np.asarray(cs.controller.K), np.asarray(cs.controller.k)
-            batches.append(batch)
-            obs.append(batch.x.reshape(-1, self.task.dX))
-            targets.append((np.einsum("tux,ntx->ntu", K, batch.x) + k).reshape(-1, self.task.dU))
-            precision = np.asarray(cs.controller.inv_cov)  # (T, dU, dU)
-            precisions.append(np.broadcast_to(precision, (batch.num_samples, *precision.shape))
-                              .reshape(-1, self.task.dU, self.task.dU))
-        pairs = tuple(np.concatenate(a) for a in (obs, targets, precisions))
+        batches = [timed("sampling", self.sampler.sample, c, cs.controller,
+                         cfg.samples_per_condition, keys[c], cfg.noise_sigma)
+                   for c, cs in enumerate(state.conditions)]
+        states = [batch.x for batch in batches]  # the full-state network sees x itself
+        pairs = gps.controller_pairs([cs.controller for cs in state.conditions], states,
+                                     states)
         timed("fit", fit, state.policy, *pairs, self.training)
-        state.policy.cov.set_value(covariance_from_precisions(jnp.asarray(pairs[2])))
+        state.policy.cov.set_value(covariance_from_precisions(pairs[2]))
         if self.method == "cem":
             state.param_mean, _ = updates.flat_parameters(state.policy)
             state.param_std = np.full_like(state.param_mean, self.config.baseline.param_std)
