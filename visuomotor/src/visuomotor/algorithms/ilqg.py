@@ -255,6 +255,10 @@ def optimize(
         mu=mu_init,
     )
     mu = mu_init if mu_init >= mu_min else 0.0
+    # The line search starts at 4x the last accepted step rather than at 1: on the
+    # swimmer every step is accepted near min_alpha, and starting from 1 spent ~20
+    # rollouts per iteration (most of a demonstration's time) on steps that fail.
+    alpha_start = 1.0
     for it in range(iterations):
         t0 = time.perf_counter()
         dyn = linearise(traj)
@@ -269,7 +273,7 @@ def optimize(
             if bool(res.ok):
                 K = np.asarray(res.controller.K)
                 k = np.asarray(res.controller.k)
-                alpha = 1.0
+                alpha = alpha_start
                 while alpha >= min_alpha:
                     k_a = _feedforward_scaled(K, k, traj.x, traj.u, alpha)
                     cand = rollout(K, k_a)
@@ -288,6 +292,7 @@ def optimize(
                 print(f"iter {it}: no improvement up to mu {mu_max:g}; stopping")
             break
         cand, K_cur, k_cur, alpha = accepted
+        alpha_start = min(1.0, 4.0 * alpha)
         rel = (traj.cost - cand.cost) / max(abs(traj.cost), 1e-300)
         traj = cand
         result.costs.append(traj.cost)
