@@ -81,11 +81,11 @@ def staged_targets(task: Task, x0: np.ndarray, stages: int) -> list[tuple[float,
 
 
 def demonstration(task: Task, condition: int, settings: DemonstrationSettings | None = None,
-                  agent=None, progress=None):
+                  agent=None, progress=None, **ilqg_settings):
     """A demonstration on `condition`: (controller, list of each stage's ILQGResult).
 
     Needs a task with a state cost (`task.cost.state_weights`); `progress(stage, result)`
-    is called after every stage."""
+    is called after every stage; `ilqg_settings` go to every stage's `ilqg`."""
     from visuomotor.algorithms.ilqg import ilqg
 
     if not task.cost.state_weights:
@@ -101,7 +101,7 @@ def demonstration(task: Task, condition: int, settings: DemonstrationSettings | 
         staged = task.replace(cost=dataclasses.replace(task.cost, state_target=target))
         result = ilqg(staged, condition, iterations=settings.iterations,
                       initial_controller=controller, agent=agent,
-                      controller_variance=settings.variance, tol=0.0)
+                      controller_variance=settings.variance, tol=0.0, **ilqg_settings)
         controller = result.controller
         results.append(result)
         if progress is not None:

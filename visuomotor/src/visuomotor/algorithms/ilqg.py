@@ -231,6 +231,7 @@ def optimize(
     min_alpha: float = 2.0**-10,
     controller_variance: float = CONTROLLER_VARIANCE,
     distance: Callable[[Trajectory], float] | None = None,
+    warm_line_search: bool = True,
     verbose: bool = False,
 ) -> ILQGResult:
     """iLQG on an abstract deterministic problem (see the module docstring).
@@ -238,7 +239,8 @@ def optimize(
     rollout(K (T, dU, dX), k (T, dU)) -> Trajectory of u = K x + k (deterministic);
     linearise(traj) -> LinearDynamics around traj; expand(traj) -> the cost's expansion
     around traj in *absolute* coordinates (fields of `CostExpansion`).
-    mu below mu_min is set to 0 (pure Gauss-Newton step).
+    mu below mu_min is set to 0 (pure Gauss-Newton step). warm_line_search: the line
+    search starts at 4x the last accepted step (else at 1 every iteration).
     """
     start = time.perf_counter()
     K0 = np.asarray(K0, dtype=np.float64)
@@ -292,7 +294,8 @@ def optimize(
                 print(f"iter {it}: no improvement up to mu {mu_max:g}; stopping")
             break
         cand, K_cur, k_cur, alpha = accepted
-        alpha_start = min(1.0, 4.0 * alpha)
+        if warm_line_search:
+            alpha_start = min(1.0, 4.0 * alpha)
         rel = (traj.cost - cand.cost) / max(abs(traj.cost), 1e-300)
         traj = cand
         result.costs.append(traj.cost)
@@ -384,7 +387,8 @@ def ilqg(
 
     initial_controller: its mean (K, k) gives the first nominal rollout; default
     `default_initial_controller` (what GPS starts from). settings: `optimize`'s keywords
-    (tol, mu_init, mu_min, mu_max, mu_factor, min_alpha, controller_variance).
+    (tol, mu_init, mu_min, mu_max, mu_factor, min_alpha, controller_variance,
+    warm_line_search).
     """
     agent = task.make_agent() if agent is None else agent
     cost = task_cost(task, condition)
