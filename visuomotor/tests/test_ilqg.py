@@ -91,7 +91,10 @@ def test_ilqg_peg2d_decreases_cost_and_distance():
     assert r.rollouts >= r.iterations + 1 and r.linearisations >= r.iterations
 
 
-def test_linear_quadratic_converges_in_one_iteration():
+def _linear_quadratic(curvature: float = 1.0):
+    """(rollout, linearise, expand, K0, k0) of a linear system with a quadratic cost. The
+    cost's expansion is exact at 1; else it has the cost's gradient at the trajectory
+    and `curvature` times its Hessian (at 1/20 the model's step is ~20x too long)."""
     rng = np.random.default_rng(1)
     T, dX, dU = 15, 3, 2
     A = np.eye(dX) + 0.1 * rng.normal(size=(dX, dX))
@@ -115,19 +118,38 @@ def test_linear_quadratic_converges_in_one_iteration():
     F = jnp.asarray(np.broadcast_to(np.concatenate([A, B], 1), (T, dX, dX + dU)))
     dyn = LinearDynamics(F=F, f=jnp.zeros((T, dX)), cov=jnp.zeros((T, dX, dX)))
 
-    def expand(_traj):  # exact quadratic, absolute coordinates
+    def expand(traj):  # absolute coordinates; exact when curvature = 1
+        Qm, Rm = curvature * Q, curvature * R
+        lx = (traj.x - target) @ Q - traj.x @ Qm  # the true gradient at the trajectory
+        lu = traj.u @ R - traj.u @ Rm
         return CostExpansion(
-            l=jnp.full((T,), 0.5 * target @ Q @ target), lx=jnp.tile(-Q @ target, (T, 1)),
-            lu=jnp.zeros((T, dU)), lxx=jnp.tile(Q, (T, 1, 1)), luu=jnp.tile(R, (T, 1, 1)),
+            l=jnp.full((T,), 0.5 * target @ Q @ target), lx=jnp.asarray(lx),
+            lu=jnp.asarray(lu), lxx=jnp.tile(Qm, (T, 1, 1)), luu=jnp.tile(Rm, (T, 1, 1)),
             lux=jnp.zeros((T, dU, dX)))
 
-    r = optimize(rollout, lambda _: dyn, expand, np.zeros((T, dU, dX)), np.zeros((T, dU)),
-                 iterations=5, mu_init=0.0, tol=1e-10)
+    return rollout, lambda _: dyn, expand, np.zeros((T, dU, dX)), np.zeros((T, dU))
+
+
+def test_linear_quadratic_converges_in_one_iteration():
+    r = optimize(*_linear_quadratic(), iterations=5, mu_init=0.0, tol=1e-10)
     assert r.history[0]["alpha"] == 1.0
     assert r.converged
     # one Newton step reaches the optimum: later iterations improve by round-off only
     assert r.costs[1] < r.costs[0]
     assert r.costs[-1] == pytest.approx(r.costs[1], rel=1e-10)
+
+
+def test_the_line_search_starts_near_the_last_accepted_step():
+    """With a cost model 100x too flat only steps near 1/100 pass; started at 4x the last
+    accepted step, the search skips the failing long ones and takes the same steps."""
+    problem = _linear_quadratic(curvature=1 / 100)
+    cold = optimize(*problem, iterations=8, mu_init=0.0, tol=0.0, warm_line_search=False)
+    warm = optimize(*problem, iterations=8, mu_init=0.0, tol=0.0)
+    assert all(h["alpha"] <= 2**-6 for h in cold.history)  # 7 failing tries each time
+    assert [h["alpha"] for h in warm.history] == [h["alpha"] for h in cold.history]
+    assert warm.costs == pytest.approx(cold.costs, rel=1e-12)
+    assert warm.costs[-1] < 0.6 * warm.costs[0]
+    assert warm.rollouts < 0.6 * cold.rollouts
 
 
 def test_ilqg_reference_dict():
