@@ -49,7 +49,8 @@ def test_migrations_build_exactly_the_schema_of_the_models(db):
     assert diff == [], diff
     assert set(inspect(engine).get_table_names()) >= {
         "challenges", "splits", "reference_sets", "teams", "members", "api_tokens",
-        "submissions", "scores", "publications", "alembic_version"}
+        "submissions", "scores", "publications", "campaigns", "campaign_images",
+        "annotators", "caption_slots", "alembic_version"}
     command.downgrade(alembic_config(url), "base")
     left = [t for t in inspect(make_engine(url)).get_table_names() if ours(t, "table", {})]
     assert left == ["alembic_version"]

@@ -2,7 +2,8 @@
 
 challenge -> splits -> reference sets; teams -> members, API tokens, submissions ->
 scores (one per reference set of the split) ; a team's publication per split names the
-scored submission it shows on the public leaderboard.
+scored submission it shows on the public leaderboard. Caption collection: campaign ->
+images -> caption slots, held by the campaign's annotators (see the section below).
 
 Large payloads (results files, reference captions, per-image scores) are stored as
 gzip-compressed JSON in binary columns, so a submission row and everything computed
@@ -299,3 +300,102 @@ class Publication(Base):
     published_at: Mapped[datetime] = _timestamp()
 
     submission: Mapped[Submission] = relationship()
+
+
+# ------------------------------------------------------------------ caption collection
+# campaign -> images -> caption slots (captions_per_image each); annotators hold slots.
+# A slot is free (no annotator), leased (an annotator until `leased_until`) or done (a
+# caption): captions can never outnumber an image's slots, and the unique
+# (image, annotator) pair keeps an annotator from holding two slots of one image.
+
+
+class Campaign(Base):
+    """A caption collection campaign (Chen et al. 2015, Section 2): images shown to
+    annotators with fixed instructions until each has `captions_per_image` captions."""
+
+    __tablename__ = "campaigns"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    slug: Mapped[str] = mapped_column(String(64), unique=True)
+    title: Mapped[str] = mapped_column(String(200))
+    instructions: Mapped[str] = mapped_column(Text)
+    captions_per_image: Mapped[int] = mapped_column(Integer)
+    min_words: Mapped[int] = mapped_column(Integer)
+    #: How long a page may hold an image before it goes back to the pool.
+    lease_seconds: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = _timestamp()
+
+    images: Mapped[list[CampaignImage]] = relationship(back_populates="campaign",
+                                                       cascade="all, delete-orphan",
+                                                       order_by="CampaignImage.id")
+    annotators: Mapped[list[Annotator]] = relationship(back_populates="campaign",
+                                                       cascade="all, delete-orphan",
+                                                       order_by="Annotator.id")
+
+
+class CampaignImage(Base):
+    """One image of a campaign: its bytes (an upload) or a path on the server (a folder
+    the organiser named), and its COCO image id."""
+
+    __tablename__ = "campaign_images"
+    __table_args__ = (UniqueConstraint("campaign_id", "image_id"),
+                      UniqueConstraint("campaign_id", "file_name"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    campaign_id: Mapped[int] = mapped_column(ForeignKey("campaigns.id", ondelete="CASCADE"),
+                                             index=True)
+    image_id: Mapped[int] = mapped_column(Integer)
+    file_name: Mapped[str] = mapped_column(String(255))
+    content_type: Mapped[str] = mapped_column(String(64))
+    data: Mapped[bytes | None] = mapped_column(LargeBinary, deferred=True)
+    path: Mapped[str | None] = mapped_column(String(1000))
+
+    campaign: Mapped[Campaign] = relationship(back_populates="images")
+    slots: Mapped[list[CaptionSlot]] = relationship(back_populates="image",
+                                                    cascade="all, delete-orphan",
+                                                    order_by="CaptionSlot.slot")
+
+
+class Annotator(Base):
+    """Someone invited to a campaign; signs in with an invitation token (only its SHA-256
+    is stored, as for API tokens)."""
+
+    __tablename__ = "annotators"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    campaign_id: Mapped[int] = mapped_column(ForeignKey("campaigns.id", ondelete="CASCADE"),
+                                             index=True)
+    name: Mapped[str] = mapped_column(String(100))
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    prefix: Mapped[str] = mapped_column(String(16))
+    created_at: Mapped[datetime] = _timestamp()
+    revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+    campaign: Mapped[Campaign] = relationship(back_populates="annotators")
+
+
+class CaptionSlot(Base):
+    """One of an image's `captions_per_image` places for a caption."""
+
+    __tablename__ = "caption_slots"
+    __table_args__ = (UniqueConstraint("image_id", "slot"),
+                      UniqueConstraint("image_id", "annotator_id"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    image_id: Mapped[int] = mapped_column(ForeignKey("campaign_images.id", ondelete="CASCADE"),
+                                          index=True)
+    #: 0 .. captions_per_image - 1; a reference set takes the first slots, the human
+    #: baseline the one after them.
+    slot: Mapped[int] = mapped_column(Integer)
+    annotator_id: Mapped[int | None] = mapped_column(
+        ForeignKey("annotators.id", ondelete="SET NULL"), index=True)
+    leased_until: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    caption: Mapped[str | None] = mapped_column(Text)
+    #: Soft checks for the organiser to review (possible proper names, speech, ...).
+    flags: Mapped[list[str]] = mapped_column(JSON, default=list)
+    #: When the annotator took the image (orders their history) and last saved a caption.
+    assigned_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    captioned_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+    image: Mapped[CampaignImage] = relationship(back_populates="slots")
+    annotator: Mapped[Annotator | None] = relationship()
