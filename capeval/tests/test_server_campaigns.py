@@ -163,3 +163,106 @@ def test_twenty_annotators_at_once_never_exceed_a_quota(sessions):
         pairs = Counter((s.image_id, s.annotator_id) for s in slots)
         assert max(pairs.values()) == 1  # nobody captioned an image twice
         assert all(s.caption.startswith(f"Worker {s.annotator_id - 1} ") for s in slots)
+
+
+def _collect(session, campaign, captions: dict[int, list[str]]):
+    """Every image's captions written by distinct annotators through claim and save."""
+    annotators = [cs.annotator_for(session, cs.invite(session, campaign, f"a{i}"))
+                  for i in range(campaign.captions_per_image)]
+    session.commit()
+    for annotator in annotators:
+        while (slot := cs.claim(session, annotator)) is not None:
+            image_id = slot.image.image_id
+            cs.save_caption(session, annotator, slot.id, captions[image_id][slot.slot])
+    session.commit()
+
+
+CAPTIONS = {
+    1: ["A brown dog lies asleep on a green sofa by the window",
+        "A sleepy dog stretched out on the cushions of a couch",
+        "A large dog naps on a sofa next to a sunny window"],
+    2: ["Two people ride bicycles down a quiet road near the sea",
+        "A pair of cyclists pedal along a coastal road at dusk",
+        "Two bikers travel on a paved road beside the ocean"],
+}
+
+
+def test_a_campaign_becomes_references_with_a_human_row(sessions, tmp_path):
+    import capeval
+    from capeval.server.services import admin
+    from capeval.server.services import campaign_references as cr
+    from capeval.server.services.leaderboards import leaderboard
+
+    with sessions() as session:
+        campaign = _campaign(session, images=2, quota=3)
+        _collect(session, campaign, CAPTIONS)
+        exported = cr.export_annotations(session, campaign)
+        path = tmp_path / "captions.json"
+        path.write_text(__import__("json").dumps(exported))
+        assert capeval.io.load_references(path) == CAPTIONS  # what `capeval score` reads
+        assert len(cr.export_annotations(session, campaign, [2])["annotations"]) == 3
+        challenge = admin.create_challenge(session, "new-bench", "New benchmark")
+        split = admin.add_split(session, challenge, "test2026", public=False)
+        c2 = cr.reference_set_from_campaign(session, split, "c2", campaign, 2)
+        session.commit()
+        refs = {i: caps[:2] for i, caps in CAPTIONS.items()}
+        expected = capeval.evaluate(refs, {i: caps[2] for i, caps in CAPTIONS.items()})
+        assert c2.refs_per_image == 2 and c2.campaign_id == campaign.id
+        assert c2.human_scores == dict(expected.scores)
+        (row,) = leaderboard(session, split, c2)
+        assert row.baseline and row.team == "Human" and row.scores == c2.human_scores
+        c3 = cr.reference_set_from_campaign(session, split, "c3", campaign, 3)
+        assert c3.human_scores is None  # no caption left to hold out
+        with pytest.raises(cs.CampaignError, match="no image has 4 captions"):
+            cr.reference_set_from_campaign(session, split, "c4", campaign, 4)
+
+
+def test_imported_captions_fill_slots_and_refuse_more_than_the_quota(sessions):
+    from capeval.server.services import campaign_references as cr
+
+    annotations = {"images": [{"id": 7}, {"id": 9}],
+                   "annotations": [{"image_id": i, "id": n, "caption": c}
+                                   for n, (i, c) in enumerate(
+                                       [(7, GOOD), (9, GOOD), (7, GOOD + " today")])]}
+    with sessions() as session:
+        campaign = cs.create_campaign(session, "imported", "Imported", captions_per_image=3)
+        stored = cr.import_captions(session, campaign, annotations,
+                                    [{"image_id": 7, "caption": "x"},
+                                     {"image_id": 9, "caption": "y"}])
+        assert stored == 5
+        assert cr.captions_by_image(session, campaign) == {
+            7: [GOOD, GOOD + " today", "x"], 9: [GOOD, "y"]}
+        with pytest.raises(cs.CampaignError, match="image 7: 2 captions to import but 0 "
+                                                   "free slots"):
+            cr.import_captions(session, campaign, annotations)
+
+
+@pytest.mark.slow
+def test_the_human_baseline_of_val2014_reproduces_the_official_scores(coco_data_dir, tmp_path):
+    """refs4 and the held-out 5th caption imported as a campaign's captions: the server's
+    human row is the official heldout_human vs refs4 scores (shared/data README)."""
+    from capeval.server.core.db import make_engine, migrate, session_factory
+    from capeval.server.services import admin
+    from capeval.server.services import campaign_references as cr
+
+    official = {"Bleu_1": 0.6341694742504445, "Bleu_2": 0.4378707249510168,
+                "Bleu_3": 0.293944177376005, "Bleu_4": 0.19541973880063193,
+                "METEOR": 0.2433343519257528, "ROUGE_L": 0.47077825750623326,
+                "CIDEr": 0.8663690563473037}
+    url = f"sqlite:///{tmp_path / 'server.db'}"
+    migrate(url)
+    sessions = session_factory(make_engine(url))
+    with sessions() as session:
+        # (refs4 has 5 or 6 references on 131 images: 7 slots take them all)
+        campaign = cs.create_campaign(session, "val2014", "COCO val2014", captions_per_image=7)
+        stored = cr.import_captions(session, campaign,
+                                    coco_data_dir / "captions_val2014_refs4.json",
+                                    coco_data_dir / "results_val2014_heldout_human.json")
+        assert stored == 202_654
+        split = admin.add_split(session, admin.create_challenge(session, "coco", "COCO"),
+                                "val2014", public=True)
+        c4 = cr.reference_set_from_campaign(session, split, "c4", campaign)
+        session.commit()
+        assert c4.num_images == 40_504
+        for metric, value in official.items():
+            assert c4.human_scores[metric] == pytest.approx(value, rel=1e-12, abs=1e-15), metric

@@ -144,6 +144,15 @@ class ReferenceSet(Base):
     checksum: Mapped[str] = mapped_column(String(64))
     captions: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
     created_at: Mapped[datetime] = _timestamp()
+    #: The human baseline (Chen et al. 2015, Section 4.1): one more human caption per
+    #: image than the references use, {image_id: caption} packed, and its scores against
+    #: them (the leaderboard's "Human" row). None when the set has no held-out captions.
+    human_captions: Mapped[bytes | None] = mapped_column(LargeBinary, deferred=True)
+    human_scores: Mapped[dict[str, float] | None] = mapped_column(JSON)
+    human_signature: Mapped[str | None] = mapped_column(String(500))
+    #: The campaign the references were collected in, if they were.
+    campaign_id: Mapped[int | None] = mapped_column(
+        ForeignKey("campaigns.id", ondelete="SET NULL"))
 
     split: Mapped[Split] = relationship(back_populates="reference_sets")
 

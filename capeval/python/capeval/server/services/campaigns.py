@@ -83,12 +83,14 @@ def get_campaign(session: Session, slug: str) -> Campaign:
 @dataclass(frozen=True)
 class NewImage:
     """An image to add: its file name and its bytes (an upload) or its path on the
-    server; the image id is the number in a COCO file name unless given."""
+    server (or, for captions imported from elsewhere, no file); the image id is the
+    number in a COCO file name unless given."""
 
     file_name: str
     data: bytes | None = None
     path: str | Path | None = None
     image_id: int | None = None
+    no_file: bool = False
 
 
 def add_images(session: Session, campaign: Campaign, new: list[NewImage]) -> list[CampaignImage]:
@@ -100,7 +102,8 @@ def add_images(session: Session, campaign: Campaign, new: list[NewImage]) -> lis
     taken, names = {r.image_id for r in existing}, {r.file_name for r in existing}
     added = []
     for item in new:
-        if (item.data is None) == (item.path is None):
+        if item.no_file != (item.data is None and item.path is None) or (
+                item.data is not None and item.path is not None):
             raise CampaignError(f"{item.file_name}: give the image's bytes or its path")
         content_type = IMAGE_TYPES.get(Path(item.file_name).suffix.lower())
         if content_type is None:

@@ -2,11 +2,13 @@
 
 A team shows at most one scored submission per split on the public leaderboard (its
 publication); a leaderboard is the published submissions' corpus scores against one
-reference set of the split (c5, c40, ...), ranked by one metric.
+reference set of the split (c5, c40, ...), ranked by one metric, with the reference
+set's human baseline among them when it has one (the "Human" row).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass
 from datetime import datetime
@@ -39,12 +41,17 @@ class NotPublishable(ValueError):
 class Entry:
     rank: int
     team: str
-    submission_id: int
+    submission_id: int | None  # None for the human baseline
     method_name: str
     description: str
     paper_url: str | None
     published_at: datetime
     scores: dict[str, float]
+    #: The reference set's human baseline (its held-out human captions), not a team's.
+    baseline: bool = False
+
+
+HUMAN = "Human"
 
 
 def publish(session: Session, submission: Submission) -> Publication:
@@ -96,16 +103,27 @@ def leaderboard(session: Session, split: Split, reference_set: ReferenceSet,
         .join(Score, (Score.submission_id == Submission.id)
               & (Score.reference_set_id == reference_set.id))
         .where(Publication.split_id == split.id)).all()
+    # (entry, tie-break): among equal scores, by publication (the baseline first)
+    unranked = [(Entry(rank=0, team=row.Team.name, submission_id=row.Submission.id,
+                       method_name=row.Submission.method_name,
+                       description=row.Submission.description,
+                       paper_url=row.Submission.paper_url,
+                       published_at=row.Publication.published_at,
+                       scores=dict(row.Score.corpus)), -row.Publication.id)
+                for row in rows]
+    if reference_set.human_scores:
+        unranked.append((Entry(
+            rank=0, team=HUMAN, submission_id=None, method_name="Human captions",
+            description=f"one more caption per image than the {reference_set.name} "
+                        f"references, from another annotator, scored against them",
+            paper_url=None, published_at=reference_set.created_at,
+            scores=dict(reference_set.human_scores), baseline=True), 0))
     missing = float("-inf") if descending else float("inf")
-    rows.sort(key=lambda r: (r.Score.corpus.get(sort, missing), -r.Publication.id),
-              reverse=descending)
+    unranked.sort(key=lambda pair: (pair[0].scores.get(sort, missing), pair[1]),
+                  reverse=descending)
     entries: list[Entry] = []
-    for row in rows:
-        value = row.Score.corpus.get(sort)
-        tied = entries and entries[-1].scores.get(sort) == value
-        entries.append(Entry(
-            rank=entries[-1].rank if tied else len(entries) + 1, team=row.Team.name,
-            submission_id=row.Submission.id, method_name=row.Submission.method_name,
-            description=row.Submission.description, paper_url=row.Submission.paper_url,
-            published_at=row.Publication.published_at, scores=dict(row.Score.corpus)))
+    for entry, _ in unranked:
+        tied = entries and entries[-1].scores.get(sort) == entry.scores.get(sort)
+        entries.append(dataclasses.replace(
+            entry, rank=entries[-1].rank if tied else len(entries) + 1))
     return entries

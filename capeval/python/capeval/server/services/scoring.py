@@ -78,8 +78,15 @@ def score_submission(sessions: sessionmaker[Session], submission_id: int) -> Sta
 
 def _score(loaded: dict[int, str], reference_set_id: int, name: str, checksum: str,
            captions: dict[str, list[str]], *, public: bool) -> dict:
-    """The Score fields of the loaded results (image id -> caption) against one reference
-    set (its images only)."""
+    """The Score fields of the loaded results against one reference set."""
+    return {"reference_set_id": reference_set_id,
+            **score_results(loaded, name, checksum, captions, public=public)}
+
+
+def score_results(loaded: dict[int, str], name: str, checksum: str,
+                  captions: dict, *, public: bool) -> dict:
+    """Corpus scores, per-image scores (packed; public splits only) and the signature of
+    results (image id -> caption) against the reference set `name` (its images only)."""
     refs = {int(image_id): caps for image_id, caps in captions.items()}
     missing = sorted(set(refs) - set(loaded))
     if missing:
@@ -90,6 +97,5 @@ def _score(loaded: dict[int, str], reference_set_id: int, name: str, checksum: s
     per_image = None
     if public:
         per_image = pack_json({str(i): v for i, v in report.per_image.items()})
-    return {"reference_set_id": reference_set_id, "corpus": dict(report.scores),
-            "per_image": per_image,
+    return {"corpus": dict(report.scores), "per_image": per_image,
             "signature": f"{report.signature}|refs:{name}:{checksum[:12]}"}
