@@ -47,6 +47,57 @@ def test_admin_sets_up_a_challenge_and_says_what_is_wrong(database_url, capsys):
 
 
 @pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+def test_admin_runs_a_campaign_from_images_to_a_reference_set(database_url, tmp_path,
+                                                              capsys):
+    import json
+
+    from capeval.server.core.db import make_engine, session_factory
+    from capeval.server.services import campaigns
+
+    folder = tmp_path / "images"
+    folder.mkdir()
+    for i in (1, 2):
+        (folder / f"COCO_test2026_{i:012d}.jpg").write_bytes(b"jpeg")
+    assert admin(database_url, "campaign", "create", "bench", "--title", "Bench",
+                 "--captions-per-image", "2") == 0
+    assert admin(database_url, "campaign", "images", "bench", str(folder)) == 0
+    assert "added 2 images" in capsys.readouterr().out
+    assert admin(database_url, "campaign", "invite", "bench", "ann", "bob") == 0
+    tokens = [line.split("\t")[1] for line in capsys.readouterr().out.splitlines()]
+    sessions = session_factory(make_engine(database_url))
+    with sessions() as session:
+        for n, token in enumerate(tokens):
+            annotator = campaigns.annotator_for(session, token)
+            while (slot := campaigns.claim(session, annotator)) is not None:
+                campaigns.save_caption(session, annotator, slot.id,
+                                       f"Annotator {n} sees a quiet street with parked cars "
+                                       f"in image {slot.image.image_id}")
+        session.commit()
+    assert admin(database_url, "campaign", "progress", "bench") == 0
+    report = capsys.readouterr().out
+    assert "4 of 4 captions (100%), 2 of 2 images complete" in report
+    assert "  ann: 2" in report and "words per caption:" in report
+    out = tmp_path / "bench.json"
+    assert admin(database_url, "campaign", "export", "bench", "-o", str(out)) == 0
+    assert len(json.loads(out.read_text())["annotations"]) == 4
+    assert admin(database_url, "challenge", "create", "bench", "--title", "Bench") == 0
+    assert admin(database_url, "split", "add", "bench", "test2026") == 0
+    capsys.readouterr()
+    assert admin(database_url, "campaign", "references", "bench", "bench", "test2026",
+                 "c1") == 0
+    assert "2 images, human baseline CIDEr-D" in capsys.readouterr().out
+    for args, message in [
+        (("campaign", "create", "bench", "--title", "again"), "exists already"),
+        (("campaign", "images", "nope", str(folder)), "no campaign 'nope' (campaigns: bench)"),
+        (("campaign", "images", "bench", str(tmp_path / "absent")), "no such file or folder"),
+        (("campaign", "references", "bench", "bench", "test2026", "c9",
+          "--refs-per-image", "9"), "no image has 9 captions"),
+    ]:
+        assert admin(database_url, *args) == 2
+        assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
 def test_submit_uploads_waits_and_publishes(database_url, sessions, tmp_path, capsys):
     from server_data import make_challenge
 

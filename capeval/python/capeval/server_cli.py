@@ -11,6 +11,8 @@ import os
 import sys
 from pathlib import Path
 
+from capeval.server import campaign_commands
+
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 SERVE_EPILOG = """\
@@ -134,6 +136,8 @@ def add_verbs(verbs: argparse._SubParsersAction) -> None:
     issue.add_argument("--label", default="")
     revoke = tverbs.add_parser("revoke", help="revoke tokens by their prefix")
     revoke.add_argument("prefix", help="the first 10 characters, e.g. cpe_AbC123")
+
+    campaign_commands.add_parsers(things)
 
     rescore = things.add_parser("rescore", help="score every finished submission again")
     rescore.add_argument("challenge")
@@ -357,6 +361,8 @@ def _admin_action(args, session, admin) -> tuple[str, list[int]]:
         team = None if args.admin else admin.get_team(session, args.team)
         token = admin.issue(session, team=team, admin=args.admin, label=args.label)
         return token, []
+    if thing == "campaign":
+        return campaign_commands.run(args, session), []
     if thing == "token":
         n = admin.revoke(session, args.prefix)
         if not n:

@@ -1,1 +1,2 @@
-"""What the server does with its data: scoring submissions (more to come)."""
+"""What the server does with its data: submissions, scoring, leaderboards, reference
+sets, organisers' commands, caption collection campaigns."""
