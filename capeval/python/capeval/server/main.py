@@ -31,7 +31,7 @@ from capeval.server.core.logs import configure_logging
 from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
 from capeval.server.services.scoring import check_meteor_resources
 from capeval.server.services.submissions import SubmissionRefused
-from capeval.server.web import pages
+from capeval.server.web import annotate, pages
 
 log = logging.getLogger("capeval.server")
 HERE = Path(__file__).resolve().parent
@@ -86,6 +86,7 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(pages.router)
+    app.include_router(annotate.router)
     app.mount("/static", StaticFiles(directory=HERE / "web" / "static"), name="static")
 
     @app.exception_handler(SubmissionRefused)

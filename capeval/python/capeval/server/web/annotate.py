@@ -1,0 +1,166 @@
+"""The annotator's page and the organiser's campaign page.
+
+An annotator opens their invitation link (/annotate/start?invitation=...), which sets
+a cookie of its own (separate from a team's sign-in) and leads to /annotate: the next
+image of the campaign, the instructions, a caption box, previous/next through what
+they have captioned, and their progress. The page checks the rules it can in the
+browser (static/annotate.js) and keeps what is typed in the browser's storage until the
+server has it, so a reload or a lost connection loses nothing; the server checks again
+(and what only it can: duplicates, leases) and says why it refuses. Organisers (an
+admin sign-in) see a campaign's progress, annotators, caption lengths and flagged
+captions at /campaigns/{slug}, and download its captions as a COCO file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
+
+from capeval.server.api.deps import SessionDep, csrf_matches, csrf_token
+from capeval.server.models import CaptionSlot
+from capeval.server.services import campaign_references, campaigns
+from capeval.server.web.pages import _principal, _render, _signin_redirect
+
+router = APIRouter(include_in_schema=False)
+COOKIE = "capeval_annotator"
+
+
+def _annotator(request: Request, session):
+    token = request.cookies.get(COOKIE)
+    return campaigns.annotator_for(session, token) if token else None
+
+
+@router.get("/annotate/start")
+def start(invitation: str, request: Request, session: SessionDep):
+    """The invitation link: remember the annotator in a cookie, then the page."""
+    if campaigns.annotator_for(session, invitation.strip()) is None:
+        raise HTTPException(401, "this invitation is not valid (mistyped, or withdrawn): "
+                                 "ask the organisers for a new link")
+    response = RedirectResponse("/annotate", status_code=303)
+    # lax, not strict: the link arrives from another site (an e-mail), and a strict
+    # cookie would not come back on the redirect; writes need the page's CSRF token.
+    response.set_cookie(COOKIE, invitation.strip(), httponly=True, samesite="lax",
+                        secure=request.app.state.settings.secure_cookies,
+                        max_age=60 * 24 * 3600)
+    return response
+
+
+@router.get("/annotate", response_class=HTMLResponse)
+def annotate_page(request: Request, session: SessionDep, slot: int | None = None):
+    annotator = _annotator(request, session)
+    principal = _principal(request, session)
+    if annotator is None:
+        return _render(request, "annotate.html", principal, annotator=None)
+    mine = campaigns.history(session, annotator)
+    shown = next((s for s in mine if s.id == slot), None) if slot is not None else None
+    if slot is not None and shown is None:
+        raise HTTPException(404, f"image slot {slot} is not one of yours")
+    if shown is None:
+        shown = campaigns.claim(session, annotator)
+        session.commit()
+        mine = campaigns.history(session, annotator)
+    progress = campaigns.progress(session, annotator.campaign)
+    written = sum(s.caption is not None for s in mine)
+    index = next((i for i, s in enumerate(mine) if shown is not None and s.id == shown.id),
+                 len(mine))
+    previous = mine[index - 1] if index > 0 else None
+    following = mine[index + 1] if index + 1 < len(mine) else None
+    return _render(request, "annotate.html", principal, annotator=annotator,
+                   campaign=annotator.campaign, slot=shown, previous=previous,
+                   following=following, written=written, progress=progress,
+                   csrf_annotator=csrf_token(request.cookies[COOKIE]))
+
+
+@router.post("/api/annotate/captions")
+async def save(request: Request, session: SessionDep):
+    """{slot_id, caption} -> {next} or 422 {problems: [{rule, message}]}."""
+    annotator = _annotator(request, session)
+    if annotator is None:
+        return JSONResponse({"detail": "open your invitation link again"}, status_code=401)
+    if not csrf_matches(request.cookies.get(COOKIE), request.headers.get("x-csrf-token")):
+        return JSONResponse({"detail": "the page is out of date: reload it (your text is "
+                                       "kept)"}, status_code=403)
+    try:
+        body = json.loads(await request.body())
+        slot_id, text = int(body["slot_id"]), str(body["caption"])
+    except (ValueError, KeyError, TypeError):
+        return JSONResponse({"detail": 'send {"slot_id": <int>, "caption": <text>}'},
+                            status_code=422)
+    try:
+        campaigns.save_caption(session, annotator, slot_id, text)
+        session.commit()
+    except campaigns.CaptionRefused as refusal:
+        session.rollback()
+        return JSONResponse({"problems": [{"rule": p.rule, "message": p.message}
+                                          for p in refusal.problems]}, status_code=422)
+    except campaigns.CampaignError as error:
+        session.rollback()
+        return JSONResponse({"detail": str(error)}, status_code=404)
+    mine = [s.id for s in campaigns.history(session, annotator)]
+    later = mine[mine.index(slot_id) + 1:] if slot_id in mine else []
+    return {"saved": True, "next": f"/annotate?slot={later[0]}" if later else "/annotate"}
+
+
+@router.get("/annotate/images/{slot_id}")
+def image(slot_id: int, request: Request, session: SessionDep):
+    annotator = _annotator(request, session)
+    slot = session.get(CaptionSlot, slot_id)
+    if annotator is None or slot is None or slot.annotator_id != annotator.id:
+        raise HTTPException(404, "no such image for you")
+    picture = slot.image
+    if picture.path is not None:
+        if not Path(picture.path).is_file():
+            raise HTTPException(404, f"{picture.file_name} is missing on the server")
+        return FileResponse(picture.path, media_type=picture.content_type)
+    if picture.data is None:
+        raise HTTPException(404, f"{picture.file_name} was imported without its image")
+    return Response(picture.data, media_type=picture.content_type,
+                    headers={"cache-control": "private, max-age=3600"})
+
+
+def _organiser(request: Request, session, slug: str):
+    principal = _principal(request, session)
+    if principal.role is None:
+        return principal, None
+    if not principal.is_admin:
+        raise HTTPException(403, "campaigns are for the organisers (an admin sign-in)")
+    try:
+        return principal, campaigns.get_campaign(session, slug)
+    except campaigns.CampaignError as error:
+        raise HTTPException(404, str(error)) from None
+
+
+@router.get("/campaigns/{slug}", response_class=HTMLResponse)
+def campaign_page(slug: str, request: Request, session: SessionDep):
+    principal, campaign = _organiser(request, session, slug)
+    if campaign is None:
+        return _signin_redirect(request)
+    progress = campaigns.progress(session, campaign)
+    return _render(request, "campaign.html", principal, campaign=campaign,
+                   progress=progress, histogram=_histogram(progress.lengths))
+
+
+@router.get("/campaigns/{slug}/captions.json")
+def export(slug: str, request: Request, session: SessionDep):
+    _, campaign = _organiser(request, session, slug)
+    if campaign is None:
+        return _signin_redirect(request)
+    return JSONResponse(campaign_references.export_annotations(session, campaign), headers={
+        "content-disposition": f'attachment; filename="captions_{slug}.json"'})
+
+
+def _histogram(lengths) -> dict:
+    """Bars of an inline SVG: words per caption -> count."""
+    if not lengths:
+        return {"bars": [], "width": 0, "height": 0}
+    low, high, top = min(lengths), max(lengths), max(lengths.values())
+    width, height, bar = 24, 120, 20
+    bars = [{"x": (k - low) * width, "h": round(height * lengths.get(k, 0) / top),
+             "words": k, "count": lengths.get(k, 0)} for k in range(low, high + 1)]
+    return {"bars": bars, "width": (high - low + 1) * width, "height": height, "bar": bar}
+
+
+

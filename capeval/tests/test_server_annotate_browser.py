@@ -1,0 +1,125 @@
+"""Caption collection in a real browser (Playwright driving Debian's Chromium): two
+annotators open their invitations, see a rule broken and why, go back and forth, reload
+in the middle of a caption and a lost connection without losing text; the organiser
+watches the campaign reach 100 % and exports a file `capeval score` accepts.
+Screenshots go to $CAPEVAL_TEST_ARTIFACTS (default test-artifacts/)."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+from server_data import running_server
+
+from capeval.cli import main
+from capeval.server.services import admin
+from capeval.server.services import campaigns as cs
+
+FIRST = "A brown dog lies asleep on a green sofa by the window"
+SECOND = "A red kite flies high over a sandy beach on a windy day"
+
+
+def _png(colour: tuple[int, int, int]) -> bytes:
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.new("RGB", (96, 64), colour).save(out, format="PNG")
+    return out.getvalue()
+
+
+def _setup(sessions) -> dict[str, str]:
+    with sessions() as session:
+        campaign = cs.create_campaign(session, "bench", "New benchmark captions",
+                                      captions_per_image=2)
+        cs.add_images(session, campaign, [
+            cs.NewImage("COCO_bench_000000000001.png", data=_png((200, 60, 40))),
+            cs.NewImage("COCO_bench_000000000002.png", data=_png((40, 90, 200)))])
+        tokens = {name: cs.invite(session, campaign, name) for name in ("ann", "bob")}
+        tokens["organiser"] = admin.issue(session, admin=True)
+        session.commit()
+    return tokens
+
+
+def _save(page, text: str) -> None:
+    page.fill("#caption", text)
+    page.click("#save")
+
+
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+def test_annotators_caption_and_the_organiser_exports_the_campaign(
+        browser, sessions, database_url, tmp_path, artifacts):
+    tokens = _setup(sessions)
+    with running_server(database_url) as url:
+        ann = browser.new_context(viewport={"width": 1200, "height": 800}).new_page()
+        ann.set_default_timeout(20_000)
+        ann.goto(f"{url}/annotate/start?invitation={tokens['ann']}")
+        ann.wait_for_url("**/annotate")
+        assert "Do not start the sentences with" in ann.locator(".instructions").inner_text()
+        assert ann.evaluate("document.querySelector('img.to-caption').naturalWidth") == 96
+        first_slot = ann.locator("#caption-form").get_attribute("data-slot")
+
+        _save(ann, "A dog on a sofa.")  # refused in the browser, with the reason
+        assert "at least 8 words (this caption has 5)" in ann.locator("#problems").inner_text()
+        _save(ann, "There is a dog asleep on a green sofa by the window")
+        ann.wait_for_selector("#problems >> text=Do not start with")
+        ann.screenshot(path=str(artifacts / "annotate_problem.png"), full_page=True)
+        _save(ann, FIRST)
+        ann.wait_for_function(f"document.querySelector('#caption-form') === null || "
+                              f"document.querySelector('#caption-form').dataset.slot "
+                              f"!== '{first_slot}'")
+        assert "You have written 1 caption" in ann.locator("#progress").inner_text()
+
+        ann.click("#previous")  # back to the first image, its caption there to correct
+        ann.wait_for_url(f"**/annotate?slot={first_slot}")
+        assert ann.input_value("#caption") == FIRST
+        ann.click("#next")
+        ann.wait_for_url("**/annotate*")
+        ann.fill("#caption", "A blue wall with half a sentence")
+        ann.reload()  # mid-caption: the text comes back
+        assert ann.input_value("#caption") == "A blue wall with half a sentence"
+        assert ann.locator("#draft-note").is_visible()
+        _save(ann, SECOND)
+        ann.wait_for_selector("#done")  # both images captioned
+
+        bob = browser.new_context().new_page()
+        bob.set_default_timeout(20_000)
+        bob.goto(f"{url}/annotate/start?invitation={tokens['bob']}")
+        bob.wait_for_url("**/annotate")
+        _save(bob, FIRST.lower())  # what only the server can check: a duplicate
+        bob.wait_for_selector("#problems >> text=already has this caption")
+        bob.route("**/api/annotate/captions", lambda route: route.abort())
+        _save(bob, "A sleeping dog curled up on the cushions of a couch")
+        bob.wait_for_selector("#problems >> text=could not be reached")
+        bob.unroute("**/api/annotate/captions")
+        bob.reload()
+        assert bob.input_value("#caption") == "A sleeping dog curled up on the cushions of a couch"
+        bob.click("#save")
+        bob.wait_for_selector("#caption-form textarea:text-is('')")
+        _save(bob, "A kite in the sky above people walking on the sand")
+        bob.wait_for_selector("#done")
+        bob.screenshot(path=str(artifacts / "annotate_done.png"), full_page=True)
+
+        organiser = browser.new_context().new_page()
+        organiser.set_default_timeout(20_000)
+        organiser.goto(f"{url}/campaigns/bench")
+        assert "/signin" in organiser.url
+        organiser.fill("input[name=token]", tokens["organiser"])
+        organiser.click("button[type=submit]")
+        organiser.wait_for_url("**/campaigns/bench")
+        assert "100%: 4 of 4 captions, 2 of 2 images complete" in organiser.locator(
+            "#progress").inner_text()
+        assert organiser.locator("svg.histogram rect").count() >= 1
+        organiser.screenshot(path=str(artifacts / "campaign.png"), full_page=True)
+        with organiser.expect_download() as download:
+            organiser.click("#export")
+        exported = tmp_path / "captions_bench.json"
+        download.value.save_as(exported)
+    captions = json.loads(exported.read_text())
+    assert len(captions["annotations"]) == 4
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps([{"image_id": 1, "caption": "a dog on a sofa"},
+                                   {"image_id": 2, "caption": "a kite over a beach"}]))
+    assert main(["score", str(exported), str(results), "--metrics", "bleu,cider_d"]) == 0
+    for name in ("annotate_problem.png", "annotate_done.png", "campaign.png"):
+        assert (artifacts / name).stat().st_size > 5_000
