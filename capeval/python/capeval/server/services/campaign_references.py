@@ -87,12 +87,15 @@ def import_captions(session: Session, campaign: Campaign,
     present = {img.image_id: img for img in session.scalars(
         select(CampaignImage).where(CampaignImage.campaign_id == campaign.id)
         .options(selectinload(CampaignImage.slots)))}
-    new = [NewImage(f"{image_id}.jpg", image_id=image_id, no_file=True)
-           for image_id in references if image_id not in present]
-    present.update({img.image_id: img for img in add_images(session, campaign, new)})
     stored = 0
+    new = []
     for image_id, caps in references.items():
         caps = list(caps) + ([held_out[image_id]] if image_id in held_out else [])
+        stored += len(caps)
+        if image_id not in present:  # a new image: its captions go in with its slots
+            new.append(NewImage(f"{image_id}.jpg", image_id=image_id, no_file=True,
+                                captions=tuple(caps)))
+            continue
         free = [s for s in present[image_id].slots if s.caption is None]
         if len(caps) > len(free):
             raise CampaignError(
@@ -103,7 +106,7 @@ def import_captions(session: Session, campaign: Campaign,
             slot.caption = caption
             slot.flags = caption_rules.flags(caption)
             slot.captioned_at = utcnow()
-        stored += len(caps)
+    add_images(session, campaign, new)
     return stored
 
 

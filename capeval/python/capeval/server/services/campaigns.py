@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from pathlib import Path
 
-from sqlalchemy import and_, func, or_, select, update
+from sqlalchemy import and_, func, insert, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -83,24 +83,27 @@ def get_campaign(session: Session, slug: str) -> Campaign:
 @dataclass(frozen=True)
 class NewImage:
     """An image to add: its file name and its bytes (an upload) or its path on the
-    server (or, for captions imported from elsewhere, no file); the image id is the
-    number in a COCO file name unless given."""
+    server (or, for captions imported from elsewhere, no file, and its captions); the
+    image id is the number in a COCO file name unless given."""
 
     file_name: str
     data: bytes | None = None
     path: str | Path | None = None
     image_id: int | None = None
     no_file: bool = False
+    captions: tuple[str, ...] = ()
 
 
 def add_images(session: Session, campaign: Campaign, new: list[NewImage]) -> list[CampaignImage]:
-    """Add images, each with its `captions_per_image` empty slots. Image ids not given
-    or not in a COCO file name are numbered after the largest one."""
+    """Add images, each with its `captions_per_image` slots (the first filled with its
+    `captions`, if any). Image ids not given or not in a COCO file name are numbered
+    after the largest one. Inserted in bulk: 40,000 images take seconds, not minutes."""
     session.flush()
     existing = session.execute(select(CampaignImage.image_id, CampaignImage.file_name)
                                .where(CampaignImage.campaign_id == campaign.id)).all()
     taken, names = {r.image_id for r in existing}, {r.file_name for r in existing}
-    added = []
+    quota = campaign.captions_per_image
+    rows, captions = [], []
     for item in new:
         if item.no_file != (item.data is None and item.path is None) or (
                 item.data is not None and item.path is not None):
@@ -119,15 +122,36 @@ def add_images(session: Session, campaign: Campaign, new: list[NewImage]) -> lis
         if image_id in taken:
             raise CampaignError(f"{item.file_name}: image id {image_id} is taken in "
                                 f"campaign {campaign.slug}; rename the file or give its id")
-        path = None if item.path is None else str(Path(item.path).resolve())
-        added.append(CampaignImage(
-            campaign=campaign, image_id=image_id, file_name=item.file_name,
-            content_type=content_type, data=item.data, path=path,
-            slots=[CaptionSlot(slot=s, flags=[]) for s in range(campaign.captions_per_image)]))
+        if len(item.captions) > quota:
+            raise CampaignError(
+                f"image {image_id}: {len(item.captions)} captions but campaign "
+                f"{campaign.slug} takes {quota} per image; create the campaign with more "
+                f"captions per image")
+        rows.append({"campaign_id": campaign.id, "image_id": image_id,
+                     "file_name": item.file_name, "content_type": content_type,
+                     "data": item.data,
+                     "path": None if item.path is None else str(Path(item.path).resolve())})
+        captions.append(list(item.captions) + [None] * (quota - len(item.captions)))
         taken.add(image_id)
         names.add(item.file_name)
-    session.add_all(added)
-    return added
+    if not rows:
+        return []
+    ids = session.scalars(insert(CampaignImage).returning(
+        CampaignImage.id, sort_by_parameter_order=True), rows).all()
+    now = utcnow()
+    session.execute(insert(CaptionSlot), [
+        {"image_id": row_id, "slot": slot, "caption": caption,
+         "flags": caption_rules.flags(caption) if caption else [],
+         "captioned_at": now if caption else None, "annotator_id": None,
+         "leased_until": None, "assigned_at": None}
+        for row_id, caps in zip(ids, captions, strict=True)
+        for slot, caption in enumerate(caps)])
+    session.expire(campaign, ["images"])
+    wanted = set(ids)
+    return [img for img in session.scalars(
+        select(CampaignImage).where(CampaignImage.campaign_id == campaign.id,
+                                    CampaignImage.id.between(min(ids), max(ids)))
+        .order_by(CampaignImage.id)) if img.id in wanted]
 
 
 def add_folder(session: Session, campaign: Campaign, folder: str | Path) -> list[CampaignImage]:
