@@ -147,6 +147,31 @@ def test_leaderboards_rank_published_submissions_by_any_metric(server):
     assert [e["team"] for e in board["entries"]] == ["beta"]
 
 
+def test_a_reference_sets_human_baseline_is_ranked_among_the_teams(server, sessions):
+    from sqlalchemy import select
+
+    from capeval.server.models import ReferenceSet
+
+    client, tokens = server
+    _publish(client, tokens["alpha"], RESULTS, "good")
+    weak = [{"image_id": r["image_id"], "caption": "a thing"} for r in RESULTS]
+    _publish(client, tokens["beta"], weak, "weak")
+    alpha = client.get("/api/challenges/coco/splits/val2014/leaderboard").json()["entries"][0]
+    with sessions() as session:  # as campaign_references stores one
+        c5 = session.scalar(select(ReferenceSet).where(ReferenceSet.name == "c5"))
+        c5.human_scores = {k: v / 2 for k, v in alpha["scores"].items()}
+        session.commit()
+    board = client.get("/api/challenges/coco/splits/val2014/leaderboard").json()["entries"]
+    assert [(e["team"], e["baseline"]) for e in board] == [
+        ("alpha", False), ("Human", True), ("beta", False)]
+    assert board[1]["submission_id"] is None and board[1]["rank"] == 2
+    page = client.get("/challenges/coco/leaderboard").text
+    assert '<tr class="baseline"' in page and "<em>Human</em>" in page
+    c40 = client.get("/api/challenges/coco/splits/val2014/leaderboard",
+                     params={"reference_set": "c40"}).json()["entries"]
+    assert [e["team"] for e in c40] == ["alpha", "beta"]  # c40 has no baseline
+
+
 def test_equal_scores_share_a_rank(server):
     client, tokens = server
     _publish(client, tokens["alpha"], RESULTS, "a")

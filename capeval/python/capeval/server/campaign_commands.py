@@ -47,9 +47,13 @@ def add_parsers(things) -> None:
                                              "files (stored in the database)")
     images.add_argument("slug")
     images.add_argument("paths", nargs="+", type=Path)
-    invite = verbs.add_parser("invite", help="invite annotators (a token each, printed once)")
+    invite = verbs.add_parser("invite", help="invite annotators: prints name, token and "
+                                             "invitation link of each, once")
     invite.add_argument("slug")
     invite.add_argument("names", nargs="+", help="a name or label per annotator")
+    invite.add_argument("--server", default="http://127.0.0.1:8000",
+                        help="the server's address, for the invitation links "
+                             "(default: http://127.0.0.1:8000)")
     progress = verbs.add_parser("progress", help="captions so far, per annotator, lengths")
     progress.add_argument("slug")
     export = verbs.add_parser("export", help="the captions as a COCO annotation file")
@@ -98,8 +102,9 @@ def run(args: argparse.Namespace, session: Session) -> str:
         return f"added {len(added):,} images to {args.slug}"
     if args.action == "invite":
         tokens = [campaigns.invite(session, campaign, name) for name in args.names]
-        return "\n".join(f"{name}\t{token}" for name, token in zip(args.names, tokens,
-                                                                    strict=True))
+        return "\n".join(f"{name}\t{token}\t{args.server.rstrip('/')}/annotate/start?"
+                         f"invitation={token}"
+                         for name, token in zip(args.names, tokens, strict=True))
     if args.action == "progress":
         return _progress_text(campaigns.progress(session, campaign), campaign)
     if args.action == "export":
