@@ -1,7 +1,8 @@
 """Caption collection in a real browser (Playwright driving Debian's Chromium): two
 annotators open their invitations, see a rule broken and why, go back and forth, reload
 in the middle of a caption and a lost connection without losing text; the organiser
-watches the campaign reach 100 % and exports a file `capeval score` accepts.
+watches the campaign reach 100 %, exports a file `capeval score` accepts, and uploads
+more images (a file that is not one refuses the whole upload).
 Screenshots go to $CAPEVAL_TEST_ARTIFACTS (default test-artifacts/)."""
 
 from __future__ import annotations
@@ -115,6 +116,18 @@ def test_annotators_caption_and_the_organiser_exports_the_campaign(
             organiser.click("#export")
         exported = tmp_path / "captions_bench.json"
         download.value.save_as(exported)
+
+        notes, more = tmp_path / "notes.txt", tmp_path / "COCO_bench_000000000003.png"
+        notes.write_text("not an image")
+        more.write_bytes(_png((30, 160, 70)))
+        organiser.set_input_files("#upload-form input[type=file]", [str(more), str(notes)])
+        organiser.click("#upload-form button")
+        organiser.wait_for_selector("#upload-problems >> text=not an image this server shows")
+        assert "4 of 4 captions" in organiser.locator("#progress").inner_text()  # none added
+        organiser.set_input_files("#upload-form input[type=file]", [str(more)])
+        organiser.click("#upload-form button")
+        organiser.wait_for_selector("#notice >> text=added 1 image")
+        assert "4 of 6 captions" in organiser.locator("#progress").inner_text()
     captions = json.loads(exported.read_text())
     assert len(captions["annotations"]) == 4
     results = tmp_path / "results.json"

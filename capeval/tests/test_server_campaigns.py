@@ -266,3 +266,32 @@ def test_the_human_baseline_of_val2014_reproduces_the_official_scores(coco_data_
         assert c4.num_images == 40_504
         for metric, value in official.items():
             assert c4.human_scores[metric] == pytest.approx(value, rel=1e-12, abs=1e-15), metric
+
+
+def test_the_annotators_api_needs_the_invitation_and_the_pages_token(server, sessions):
+    from capeval.server.api.deps import csrf_token
+
+    client, _ = server
+    with sessions() as session:
+        campaign = _campaign(session, images=1, quota=1)
+        token = cs.invite(session, campaign, "ann")
+        session.commit()
+    save = "/api/annotate/captions"
+    assert client.post(save, json={"slot_id": 1, "caption": GOOD}).status_code == 401
+    assert client.get(f"/annotate/start?invitation={token}x").status_code == 401
+    page = client.get(f"/annotate/start?invitation={token}")  # sets the cookie
+    assert page.status_code == 200 and 'id="caption-form"' in page.text
+    slot_id = int(page.text.split('data-slot="')[1].split('"')[0])
+    assert client.post(save, json={"slot_id": slot_id, "caption": GOOD}).status_code == 403
+    headers = {"x-csrf-token": csrf_token(token)}
+    short = client.post(save, json={"slot_id": slot_id, "caption": "A dog."}, headers=headers)
+    assert short.status_code == 422 and short.json()["problems"][0]["rule"] == "min_words"
+    assert client.post(save, json={"slot_id": 999, "caption": GOOD},
+                       headers=headers).status_code == 404
+    assert client.post(save, content=b"{not json", headers=headers).status_code == 422
+    assert client.get(f"/annotate/images/{slot_id}").headers["content-type"] == "image/png"
+    done = client.post(save, json={"slot_id": slot_id, "caption": GOOD}, headers=headers)
+    assert done.status_code == 200 and done.json()["next"] == "/annotate"
+    assert 'id="done"' in client.get("/annotate").text
+    assert client.get("/campaigns/test-captions").status_code == 200  # a sign-in page
+    assert "/signin" in str(client.get("/campaigns/test-captions").url)

@@ -64,9 +64,12 @@ def test_no_route_reveals_private_references_or_private_per_image_scores(server)
 
     roles = {"anonymous": None, "bad token": "cpe_not-a-token", **tokens}
     spec = client.get("/api/openapi.json").json()
-    pages = [r.path for r in client.app.routes
+    pages = [path for path, r in _routes(client.app.routes)
              if getattr(r, "include_in_schema", True) is False and "GET" in r.methods]
-    values = {"slug": "coco", "split": "test2014", "submission_id": str(sub["id"])}
+    assert {"/", "/challenges/{slug}/leaderboard", "/annotate", "/campaigns/{slug}"} <= set(
+        pages)
+    values = {"slug": "coco", "split": "test2014", "submission_id": str(sub["id"]),
+              "slot_id": "1"}
     queries = ["", "?reference_set=c5", "?format=csv", "?split=test2014",
                "?split=test2014&reference_set=c5&format=csv"]
     seen = 0
@@ -88,6 +91,17 @@ def test_no_route_reveals_private_references_or_private_per_image_scores(server)
                 _assert_clean(response, secrets, f"{role} GET {path}{query}")
                 seen += 1
     assert seen > 300  # the walk really covered the routes
+
+
+def _routes(routes, prefix: str = ""):
+    """(path, route) of every route, through included routers (FastAPI keeps those as
+    routers of their own in `app.routes`)."""
+    for route in routes:
+        inner = getattr(route, "original_router", None)
+        if inner is not None:
+            yield from _routes(inner.routes, prefix + route.include_context.prefix)
+        elif hasattr(route, "methods"):
+            yield prefix + route.path, route
 
 
 def _assert_clean(response, secrets: set[str], what: str) -> None:

@@ -15,14 +15,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
 
 from capeval.server.api.deps import SessionDep, csrf_matches, csrf_token
 from capeval.server.models import CaptionSlot
 from capeval.server.services import campaign_references, campaigns
-from capeval.server.web.pages import _principal, _render, _signin_redirect
+from capeval.server.web.pages import _check_form, _principal, _render, _signin_redirect
 
 router = APIRouter(include_in_schema=False)
 COOKIE = "capeval_annotator"
@@ -138,9 +139,36 @@ def campaign_page(slug: str, request: Request, session: SessionDep):
     principal, campaign = _organiser(request, session, slug)
     if campaign is None:
         return _signin_redirect(request)
+    return _campaign(request, session, principal, campaign)
+
+
+def _campaign(request: Request, session, principal, campaign, status_code: int = 200,
+              problems: list[str] = (), notice: str = "") -> HTMLResponse:
     progress = campaigns.progress(session, campaign)
-    return _render(request, "campaign.html", principal, campaign=campaign,
-                   progress=progress, histogram=_histogram(progress.lengths))
+    return _render(request, "campaign.html", principal, status_code=status_code,
+                   campaign=campaign, progress=progress,
+                   histogram=_histogram(progress.lengths), problems=list(problems),
+                   notice=notice)
+
+
+@router.post("/campaigns/{slug}/images", response_class=HTMLResponse)
+def upload_images(slug: str, request: Request, session: SessionDep,
+                  files: list[UploadFile], csrf: Annotated[str, Form()] = ""):
+    """The organiser's upload: every file is an image of the campaign, or none is."""
+    principal, campaign = _organiser(request, session, slug)
+    if campaign is None:
+        return _signin_redirect(request)
+    _check_form(request, principal, csrf, team_only=False)
+    try:
+        added = campaigns.add_images(session, campaign, [
+            campaigns.NewImage(f.filename or "unnamed", data=f.file.read()) for f in files])
+        session.commit()
+    except campaigns.CampaignError as error:
+        session.rollback()
+        return _campaign(request, session, principal, campaign, status_code=422,
+                         problems=[f"{error} (nothing was added)"])
+    return _campaign(request, session, principal, campaign,
+                     notice=f"added {len(added)} image{'s' if len(added) != 1 else ''}")
 
 
 @router.get("/campaigns/{slug}/captions.json")
