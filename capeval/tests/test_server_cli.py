@@ -86,12 +86,22 @@ def test_admin_runs_a_campaign_from_images_to_a_reference_set(database_url, tmp_
     assert admin(database_url, "campaign", "references", "bench", "bench", "test2026",
                  "c1") == 0
     assert "2 images, human baseline CIDEr-D" in capsys.readouterr().out
+    split_file = tmp_path / "split.json"
+    split_file.write_text(json.dumps({"images": [{"id": 2}]}))
+    assert admin(database_url, "campaign", "export", "bench", "-o", str(out),
+                 "--images-of", str(split_file)) == 0
+    assert {a["image_id"] for a in json.loads(out.read_text())["annotations"]} == {2}
+    assert admin(database_url, "campaign", "references", "bench", "bench", "test2026",
+                 "c1-two", "--images-of", str(split_file)) == 0
+    assert "test2026 from bench: 1 image, human baseline" in capsys.readouterr().out
     for args, message in [
         (("campaign", "create", "bench", "--title", "again"), "exists already"),
         (("campaign", "images", "nope", str(folder)), "no campaign 'nope' (campaigns: bench)"),
         (("campaign", "images", "bench", str(tmp_path / "absent")), "no such file or folder"),
         (("campaign", "references", "bench", "bench", "test2026", "c9",
           "--refs-per-image", "9"), "no image has 9 captions"),
+        (("campaign", "export", "bench", "-o", str(out), "--images-of", str(folder)),
+         "cannot read it as JSON"),
     ]:
         assert admin(database_url, *args) == 2
         assert message in capsys.readouterr().err

@@ -59,6 +59,8 @@ def add_parsers(things) -> None:
     export = verbs.add_parser("export", help="the captions as a COCO annotation file")
     export.add_argument("slug")
     export.add_argument("-o", "--output", type=Path, required=True)
+    export.add_argument("--images-of", type=Path, metavar="COCO_FILE",
+                        help="only the images of this COCO file (a split)")
     imp = verbs.add_parser("import", help="captions collected elsewhere (COCO files)")
     imp.add_argument("slug")
     imp.add_argument("annotations", type=Path, help="COCO caption annotation file")
@@ -73,6 +75,8 @@ def add_parsers(things) -> None:
     refs.add_argument("--refs-per-image", type=int,
                       help="the first N captions of each image that has N (default: each "
                            "image's captions but its last, which is held out)")
+    refs.add_argument("--images-of", type=Path, metavar="COCO_FILE",
+                      help="only the images of this COCO file (a split)")
 
 
 def run(args: argparse.Namespace, session: Session) -> str:
@@ -108,19 +112,38 @@ def run(args: argparse.Namespace, session: Session) -> str:
     if args.action == "progress":
         return _progress_text(campaigns.progress(session, campaign), campaign)
     if args.action == "export":
-        args.output.write_text(json.dumps(refs.export_annotations(session, campaign)),
-                               encoding="utf-8")
+        exported = refs.export_annotations(session, campaign, _image_ids(args.images_of))
+        args.output.write_text(json.dumps(exported), encoding="utf-8")
         return f"wrote {args.output}"
     if args.action == "import":
         n = refs.import_captions(session, campaign, args.annotations, args.held_out)
         return f"imported {n:,} captions into {args.slug}"
     split = admin.get_split(session, admin.get_challenge(session, args.challenge), args.split)
     rs = refs.reference_set_from_campaign(session, split, args.name, campaign,
-                                          args.refs_per_image)
+                                          args.refs_per_image, _image_ids(args.images_of))
     human = (", human baseline CIDEr-D {:.3f}".format(rs.human_scores["CIDEr"])
              if rs.human_scores else ", no human baseline (no caption left to hold out)")
     return (f"made {args.name} of {args.challenge}/{args.split} from {args.slug}: "
-            f"{rs.num_images:,} images{human}")
+            f"{rs.num_images:,} image{'s' if rs.num_images != 1 else ''}{human}")
+
+
+def _image_ids(path: Path | None) -> list[int] | None:
+    """The image ids of a COCO file: its `images` (annotations) or its entries (results)."""
+    if path is None:
+        return None
+    from capeval.server.services.campaigns import CampaignError
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise CampaignError(f"{path}: cannot read it as JSON ({error})") from None
+    items = data.get("images") if isinstance(data, dict) else data
+    if not isinstance(items, list) or not all(
+            isinstance(x, dict) and isinstance(x.get("id", x.get("image_id")), int)
+            for x in items):
+        raise CampaignError(f"{path}: expected a COCO file with an images list (or a "
+                            f"results list) of integer ids")
+    return [x.get("id", x.get("image_id")) for x in items]
 
 
 def _progress_text(p, campaign) -> str:

@@ -111,19 +111,26 @@ def import_captions(session: Session, campaign: Campaign,
 
 
 def reference_set_from_campaign(session: Session, split: Split, name: str,
-                                campaign: Campaign, refs_per_image: int | None = None
-                                ) -> ReferenceSet:
+                                campaign: Campaign, refs_per_image: int | None = None,
+                                image_ids: Sequence[int] | None = None) -> ReferenceSet:
     """The split's reference set `name` from the campaign: with `refs_per_image`, the
     first that many captions of every image that has them, the next one held out; with
     None, every image's captions but its last, which is held out (for imported files
     whose images have different numbers of references, as COCO's). The held-out
-    captions, when every chosen image has one, are the set's human baseline."""
+    captions, when every chosen image has one, are the set's human baseline.
+    `image_ids`: only these images (one split of a campaign)."""
     if refs_per_image is not None and refs_per_image < 1:
         raise CampaignError("a reference set needs at least one caption per image")
     if session.scalar(select(ReferenceSet).where(ReferenceSet.split_id == split.id,
                                                  ReferenceSet.name == name)):
         raise CampaignError(f"split {split.name} has a reference set {name} already")
     captions = captions_by_image(session, campaign)
+    if image_ids is not None:
+        unknown = sorted(set(image_ids) - set(captions))
+        if unknown:
+            raise CampaignError(f"campaign {campaign.slug} has no captions for images "
+                                f"{unknown[:5]}")
+        captions = {i: captions[i] for i in image_ids}
     if refs_per_image is None:
         references = {i: caps[:-1] for i, caps in captions.items() if len(caps) > 1}
         human = {i: captions[i][-1] for i in references}
