@@ -32,10 +32,10 @@ from capeval.server.models import (
     utcnow,
 )
 from capeval.server.services import caption_rules
+from capeval.server.services.admin import SLUG  # the same rule as a challenge's
 from capeval.server.services.caption_rules import Problem
 from capeval.server.tokens import hash_token
 
-SLUG = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
 INVITATION_PREFIX = "cpa_"
 IMAGE_TYPES = {".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".png": "image/png",
                ".gif": "image/gif", ".webp": "image/webp"}
