@@ -239,33 +239,39 @@ def test_imported_captions_fill_slots_and_refuse_more_than_the_quota(sessions):
 
 @pytest.mark.slow
 def test_the_human_baseline_of_val2014_reproduces_the_official_scores(coco_data_dir, tmp_path):
-    """refs4 and the held-out 5th caption imported as a campaign's captions: the server's
-    human row is the official heldout_human vs refs4 scores (shared/data README)."""
-    from capeval.server.core.db import make_engine, migrate, session_factory
-    from capeval.server.services import admin
-    from capeval.server.services import campaign_references as cr
+    """refs4 and the held-out 5th caption imported as a campaign's captions with the
+    organisers' commands: the leaderboard's Human row (the API) is the official
+    heldout_human vs refs4 scores (shared/data README)."""
+    from fastapi.testclient import TestClient
+
+    from capeval.cli import main
+    from capeval.server.core.config import load_settings
+    from capeval.server.main import create_app
 
     official = {"Bleu_1": 0.6341694742504445, "Bleu_2": 0.4378707249510168,
                 "Bleu_3": 0.293944177376005, "Bleu_4": 0.19541973880063193,
                 "METEOR": 0.2433343519257528, "ROUGE_L": 0.47077825750623326,
                 "CIDEr": 0.8663690563473037}
     url = f"sqlite:///{tmp_path / 'server.db'}"
-    migrate(url)
-    sessions = session_factory(make_engine(url))
-    with sessions() as session:
+    for command in [
         # (refs4 has 5 or 6 references on 131 images: 7 slots take them all)
-        campaign = cs.create_campaign(session, "val2014", "COCO val2014", captions_per_image=7)
-        stored = cr.import_captions(session, campaign,
-                                    coco_data_dir / "captions_val2014_refs4.json",
-                                    coco_data_dir / "results_val2014_heldout_human.json")
-        assert stored == 202_654
-        split = admin.add_split(session, admin.create_challenge(session, "coco", "COCO"),
-                                "val2014", public=True)
-        c4 = cr.reference_set_from_campaign(session, split, "c4", campaign)
-        session.commit()
-        assert c4.num_images == 40_504
-        for metric, value in official.items():
-            assert c4.human_scores[metric] == pytest.approx(value, rel=1e-12, abs=1e-15), metric
+        ["campaign", "create", "val2014", "--title", "COCO val2014", "--captions-per-image",
+         "7"],
+        ["campaign", "import", "val2014", str(coco_data_dir / "captions_val2014_refs4.json"),
+         "--held-out", str(coco_data_dir / "results_val2014_heldout_human.json")],
+        ["challenge", "create", "coco", "--title", "COCO"],
+        ["split", "add", "coco", "val2014", "--public"],
+        ["campaign", "references", "val2014", "coco", "val2014", "c4"],
+    ]:
+        assert main(["admin", "--database-url", url, *command]) == 0, command
+    app = create_app(load_settings(database_url=url, queue="in-process", log_format="text"),
+                     configure_logs=False)
+    with TestClient(app) as client:
+        board = client.get("/api/challenges/coco/splits/val2014/leaderboard").json()
+    (human,) = board["entries"]
+    assert human["team"] == "Human" and human["baseline"]
+    for metric, value in official.items():
+        assert human["scores"][metric] == pytest.approx(value, rel=1e-12, abs=1e-15), metric
 
 
 def test_the_annotators_api_needs_the_invitation_and_the_pages_token(server, sessions):
