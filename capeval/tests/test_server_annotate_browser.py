@@ -83,6 +83,15 @@ def test_annotators_caption_and_the_organiser_exports_the_campaign(
         _save(ann, SECOND)
         ann.wait_for_selector("#done")  # both images captioned
 
+        organiser = browser.new_context().new_page()  # watches from here on
+        organiser.set_default_timeout(20_000)
+        organiser.goto(f"{url}/campaigns/bench")
+        assert "/signin" in organiser.url
+        organiser.fill("input[name=token]", tokens["organiser"])
+        organiser.click("button[type=submit]")
+        organiser.wait_for_url("**/campaigns/bench")
+        assert "50%: 2 of 4 captions" in organiser.locator("#progress").inner_text()
+
         bob = browser.new_context().new_page()
         bob.set_default_timeout(20_000)
         bob.goto(f"{url}/annotate/start?invitation={tokens['bob']}")
@@ -101,15 +110,11 @@ def test_annotators_caption_and_the_organiser_exports_the_campaign(
         bob.wait_for_selector("#done")
         bob.screenshot(path=str(artifacts / "annotate_done.png"), full_page=True)
 
-        organiser = browser.new_context().new_page()
-        organiser.set_default_timeout(20_000)
-        organiser.goto(f"{url}/campaigns/bench")
-        assert "/signin" in organiser.url
-        organiser.fill("input[name=token]", tokens["organiser"])
-        organiser.click("button[type=submit]")
-        organiser.wait_for_url("**/campaigns/bench")
+        # the page follows the annotators without a reload
+        organiser.wait_for_selector("#progress >> text=100%")
         assert "100%: 4 of 4 captions, 2 of 2 images complete" in organiser.locator(
             "#progress").inner_text()
+        organiser.reload()  # the tables are as of the page load
         assert organiser.locator("svg.histogram rect").count() >= 1
         organiser.screenshot(path=str(artifacts / "campaign.png"), full_page=True)
         with organiser.expect_download() as download:

@@ -171,6 +171,18 @@ def upload_images(slug: str, request: Request, session: SessionDep,
                      notice=f"added {len(added)} image{'s' if len(added) != 1 else ''}")
 
 
+@router.get("/campaigns/{slug}/progress.json")
+def progress_json(slug: str, request: Request, session: SessionDep):
+    """What the campaign page polls to stay current (static/campaign.js)."""
+    _, campaign = _organiser(request, session, slug)
+    if campaign is None:
+        raise HTTPException(401, "sign in as an organiser")
+    p = campaigns.progress(session, campaign)
+    return {"captions": p.captions, "slots": p.slots, "images": p.images,
+            "complete_images": p.complete_images, "fraction": p.fraction,
+            "per_annotator": p.per_annotator, "flagged": len(p.flagged)}
+
+
 @router.get("/campaigns/{slug}/captions.json")
 def export(slug: str, request: Request, session: SessionDep):
     _, campaign = _organiser(request, session, slug)
