@@ -64,6 +64,8 @@ def test_a_campaign_hands_out_each_image_to_distinct_annotators(sessions):
         first = cs.claim(session, annotators[0])
         assert cs.claim(session, annotators[0]).id == first.id  # the page's slot again
         cs.save_caption(session, annotators[0], first.id, GOOD)
+        assert cs.counts(session, campaign) == cs.Counts(images=2, slots=4, captions=1,
+                                                         complete_images=0)
         second = cs.claim(session, annotators[0])
         assert second.image_id != first.image_id  # never the same image twice
         cs.save_caption(session, annotators[0], second.id, "A cat sits on a wooden fence "
@@ -81,6 +83,8 @@ def test_a_campaign_hands_out_each_image_to_distinct_annotators(sessions):
         progress = cs.progress(session, campaign)
         assert (progress.images, progress.slots, progress.captions) == (2, 4, 4)
         assert progress.complete_images == 2 and progress.fraction == 1.0
+        assert cs.counts(session, campaign) == cs.Counts(images=2, slots=4, captions=4,
+                                                         complete_images=2)
         assert progress.per_annotator == {"worker 0": 2, "worker 1": 2}
         assert sum(progress.lengths.values()) == 4
         assert [s.image_id for s in cs.history(session, annotators[0])] == [

@@ -279,6 +279,35 @@ class Progress:
         return self.captions / self.slots if self.slots else 0.0
 
 
+@dataclass(frozen=True)
+class Counts:
+    images: int
+    slots: int
+    captions: int
+    complete_images: int
+
+    @property
+    def fraction(self) -> float:
+        return self.captions / self.slots if self.slots else 0.0
+
+
+def counts(session: Session, campaign: Campaign) -> Counts:
+    """How far the campaign is, in three aggregate queries (what pages poll)."""
+    in_campaign = CampaignImage.campaign_id == campaign.id
+    per_image = (select(func.count(CaptionSlot.caption).label("done"))
+                 .join(CaptionSlot.image).where(in_campaign)
+                 .group_by(CaptionSlot.image_id).subquery())
+    slots, captions = session.execute(
+        select(func.count(CaptionSlot.id), func.count(CaptionSlot.caption))
+        .join(CaptionSlot.image).where(in_campaign)).one()
+    return Counts(
+        images=session.scalar(select(func.count()).select_from(CampaignImage)
+                              .where(in_campaign)),
+        slots=slots, captions=captions,
+        complete_images=session.scalar(select(func.count()).select_from(per_image).where(
+            per_image.c.done == campaign.captions_per_image)))
+
+
 def progress(session: Session, campaign: Campaign) -> Progress:
     """Captions so far, per annotator, their lengths, and the flagged ones."""
     in_campaign = CampaignImage.campaign_id == campaign.id

@@ -63,7 +63,7 @@ def annotate_page(request: Request, session: SessionDep, slot: int | None = None
         shown = campaigns.claim(session, annotator)
         session.commit()
         mine = campaigns.history(session, annotator)
-    progress = campaigns.progress(session, annotator.campaign)
+    progress = campaigns.counts(session, annotator.campaign)
     written = sum(s.caption is not None for s in mine)
     index = next((i for i, s in enumerate(mine) if shown is not None and s.id == shown.id),
                  len(mine))
@@ -177,10 +177,9 @@ def progress_json(slug: str, request: Request, session: SessionDep):
     _, campaign = _organiser(request, session, slug)
     if campaign is None:
         raise HTTPException(401, "sign in as an organiser")
-    p = campaigns.progress(session, campaign)
+    p = campaigns.counts(session, campaign)
     return {"captions": p.captions, "slots": p.slots, "images": p.images,
-            "complete_images": p.complete_images, "fraction": p.fraction,
-            "per_annotator": p.per_annotator, "flagged": len(p.flagged)}
+            "complete_images": p.complete_images, "fraction": p.fraction}
 
 
 @router.get("/campaigns/{slug}/captions.json")
