@@ -264,21 +264,6 @@ def history(session: Session, annotator: Annotator) -> list[CaptionSlot]:
                                                            CaptionSlot.id)))
 
 
-@dataclass
-class Progress:
-    images: int
-    slots: int
-    captions: int
-    complete_images: int
-    per_annotator: dict[str, int] = field(default_factory=dict)
-    lengths: Counter = field(default_factory=Counter)  # words per caption -> count
-    flagged: list[tuple[int, str, list[str]]] = field(default_factory=list)
-
-    @property
-    def fraction(self) -> float:
-        return self.captions / self.slots if self.slots else 0.0
-
-
 @dataclass(frozen=True)
 class Counts:
     images: int
@@ -289,6 +274,13 @@ class Counts:
     @property
     def fraction(self) -> float:
         return self.captions / self.slots if self.slots else 0.0
+
+
+@dataclass(frozen=True)
+class Progress(Counts):
+    per_annotator: dict[str, int] = field(default_factory=dict)
+    lengths: Counter = field(default_factory=Counter)  # words per caption -> count
+    flagged: list[tuple[int, str, list[str]]] = field(default_factory=list)
 
 
 def counts(session: Session, campaign: Campaign) -> Counts:
@@ -309,19 +301,15 @@ def counts(session: Session, campaign: Campaign) -> Counts:
 
 
 def progress(session: Session, campaign: Campaign) -> Progress:
-    """Captions so far, per annotator, their lengths, and the flagged ones."""
-    in_campaign = CampaignImage.campaign_id == campaign.id
-    images = session.scalar(select(func.count()).select_from(CampaignImage).where(in_campaign))
-    rows = session.execute(
+    """The counts, and the captions so far per annotator, their lengths, the flagged ones."""
+    done = session.execute(
         select(CampaignImage.image_id, CaptionSlot.caption, CaptionSlot.flags,
                Annotator.name)
         .join(CaptionSlot.image).outerjoin(CaptionSlot.annotator)
-        .where(in_campaign)).all()
-    done = [r for r in rows if r.caption is not None]
-    per_image = Counter(r.image_id for r in done)
+        .where(CampaignImage.campaign_id == campaign.id,
+               CaptionSlot.caption.is_not(None))).all()
     return Progress(
-        images=images, slots=len(rows), captions=len(done),
-        complete_images=sum(n == campaign.captions_per_image for n in per_image.values()),
+        **vars(counts(session, campaign)),
         per_annotator=dict(Counter(r.name or "(removed)" for r in done).most_common()),
         lengths=Counter(len(caption_rules.words(r.caption)) for r in done),
         flagged=[(r.image_id, r.caption, r.flags) for r in done if r.flags])
