@@ -83,11 +83,12 @@ def _substep_linearisation(agent, u: np.ndarray, eps: float):
     B_tot = np.zeros((n, nu))
     A = np.zeros((n, n))
     B = np.zeros((n, nu))
-    for _ in range(task.substeps):
-        mujoco.mjd_transitionFD(m, d, eps, True, A, B, None, None)
-        A_tot = A @ A_tot
-        B_tot = A @ B_tot + B
-        mujoco.mj_step(m, d, 1)
+    with agent.physics():
+        for _ in range(task.substeps):
+            mujoco.mjd_transitionFD(m, d, eps, True, A, B, None, None)
+            A_tot = A @ A_tot
+            B_tot = A @ B_tot + B
+            mujoco.mj_step(m, d, 1)
     inside = (u >= agent.u_min) & (u <= agent.u_max)
     B_tot = B_tot * inside[None, :]
     obs = agent.set_state(d.qpos.copy(), d.qvel.copy())  # mj_forward + observe, as step()

@@ -20,6 +20,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
+from visuomotor.envs import resistive_drag
 from visuomotor.envs.agent import Observation
 from visuomotor.envs.scenes import SceneSetter
 from visuomotor.envs.tasks import Condition, Task
@@ -85,7 +86,20 @@ class MujocoAgent:
             if body is None:
                 raise ValueError(f"{task.model_file}: no body named {name!r}")
             body.gravcomp = 1.0 if task.gravity_compensation else 0.0
-        return spec.compile()
+        if task.fluid == "resistive":  # the resistive drag replaces the model's fluid
+            spec.option.density = 0.0
+            spec.option.viscosity = 0.0
+        model = spec.compile()
+        if task.fluid == "resistive":
+            resistive_drag.attach(model, resistive_drag.ResistiveDrag(
+                bodies=task.drag_bodies, normal=task.drag_normal, tangent=task.drag_tangent,
+                length=task.drag_length))
+        return model
+
+    def physics(self):
+        """The context for physics calls on this agent's model (stepping, forward,
+        finite differences): it makes them feel the task's resistive drag, if any."""
+        return resistive_drag.acting(self.model)
 
     def _id(self, kind, name: str) -> int:
         i = mujoco.mj_name2id(self.model, kind, name)
@@ -125,7 +139,8 @@ class MujocoAgent:
         mujoco.mj_resetData(m, d)  # also clears warm starts: resets are deterministic
         d.qpos[:] = cond.init_qpos
         d.qvel[:] = 0.0 if cond.init_qvel is None else cond.init_qvel
-        mujoco.mj_forward(m, d)
+        with self.physics():
+            mujoco.mj_forward(m, d)
         self._t = 0
         self._condition = int(condition)
         return self._observe()
@@ -135,8 +150,9 @@ class MujocoAgent:
         if not np.all(np.isfinite(u)):
             raise ValueError(f"non-finite action {u}")
         self.data.ctrl[:] = np.clip(u, self.u_min, self.u_max)
-        mujoco.mj_step(self.model, self.data, self.task.substeps)
-        mujoco.mj_forward(self.model, self.data)  # kinematics of the new state
+        with self.physics():
+            mujoco.mj_step(self.model, self.data, self.task.substeps)
+            mujoco.mj_forward(self.model, self.data)  # kinematics of the new state
         self._t += 1
         return self._observe()
 
@@ -149,7 +165,8 @@ class MujocoAgent:
             self._condition = int(condition)
         self.data.qpos[:] = qpos
         self.data.qvel[:] = qvel
-        mujoco.mj_forward(self.model, self.data)
+        with self.physics():
+            mujoco.mj_forward(self.model, self.data)
         return self._observe()
 
     def actuated_state_order(self) -> np.ndarray:

@@ -109,6 +109,14 @@ class Task:
     success_threshold: float = 0.1  # tip-to-hole-bottom distance for success
     cost: CostParams = field(default_factory=CostParams)
     camera: str = "view"
+    #: "mujoco": the model's own fluid (its density and viscosity); "resistive": linear
+    #: drag on `drag_bodies`, `drag_normal` across a link and `drag_tangent` along it (N s/m
+    #: per metre of link, links `drag_length` long; envs/resistive_drag.py), instead.
+    fluid: str = "mujoco"
+    drag_bodies: tuple[str, ...] = ()
+    drag_normal: float = 0.0
+    drag_tangent: float = 0.0
+    drag_length: float = 1.0
     description: str = ""
 
     # -- sizes ---------------------------------------------------------------------
@@ -247,6 +255,12 @@ class Task:
         if self.goal not in ("reach", "travel"):
             raise ValueError(f"task {self.name!r}: goal must be 'reach' or 'travel', "
                              f"not {self.goal!r}")
+        if self.fluid not in ("mujoco", "resistive"):
+            raise ValueError(f"task {self.name!r}: fluid must be 'mujoco' or 'resistive', "
+                             f"not {self.fluid!r}")
+        if self.fluid == "resistive" and not self.drag_bodies:
+            raise ValueError(f"task {self.name!r}: fluid 'resistive' needs drag_bodies "
+                             f"(the links the drag acts on); only the swimmer has them")
         for name in ("state_weights", "state_target"):
             values = getattr(self.cost, name)
             if values and len(values) != self.dX:
@@ -439,6 +453,11 @@ SWIMMER_GOAL_DISTANCE = 2.0  # the paper's bar: at least 2 m in the 20 s
 # the held-out starts are curled differently.
 SWIMMER_INIT_JOINTS = ((0.3, -0.3), (-0.3, 0.3))
 SWIMMER_TEST_INIT_JOINTS = ((0.2, -0.4), (-0.4, 0.1))
+# The resistive fluid (N s/m per metre of link): a link crossing it at 1 m/s feels 30 N,
+# at 0.1 m/s 3 N; along its length a tenth of that. (MuJoCo's water, quadratic: 43 and
+# 0.43 N across, 24 and 0.24 N along: 1.8x, and 100x weaker at a tenth of the speed.)
+SWIMMER_DRAG_NORMAL = 30.0
+SWIMMER_DRAG_TANGENT = 3.0
 
 
 def _state_cost(x_dim: int, wu: float, terms: dict[int, tuple[float, float]]) -> CostParams:
@@ -473,12 +492,17 @@ def swimmer() -> Task:
                                                          strict=True)),
         ee_sites=("nose",),
         goal_distance=SWIMMER_GOAL_DISTANCE,
+        # task option fluid = "resistive": linear drag, 10x harder across a link than
+        # along it, in place of MuJoCo's quadratic ellipsoid drag (docs/benchmarks.md)
+        drag_bodies=("head", "middle", "tail"),
+        drag_normal=SWIMMER_DRAG_NORMAL,
+        drag_tangent=SWIMMER_DRAG_TANGENT,
         # wv = 1 on qvel[0], the head's x velocity
         cost=_state_cost(10, wu=2e-5, terms={5: (1.0, SWIMMER_TARGET_SPEED)}),
         description=(
-            "Three-link swimmer in a viscous fluid (MuJoCo's ellipsoid fluid model), two"
-            " driven joints. dX 10, dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv"
-            " (v_x - 2)^2, wu 2e-5, wv 1; goal: at least 2 m along +x."
+            "Three-link swimmer in a viscous fluid (MuJoCo's ellipsoid fluid model, or with"
+            " fluid = 'resistive' linear drag 10x larger across the links), two driven"
+            " joints. dX 10, dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2)^2, wu 2e-5, wv 1; goal: at least 2 m along +x."
         ),
     )
 
