@@ -502,7 +502,8 @@ def swimmer() -> Task:
         description=(
             "Three-link swimmer in a viscous fluid (MuJoCo's ellipsoid fluid model, or with"
             " fluid = 'resistive' linear drag 10x larger across the links), two driven"
-            " joints. dX 10, dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2)^2, wu 2e-5, wv 1; goal: at least 2 m along +x."
+            " joints. dX 10, dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2)^2,"
+            " wu 2e-5, wv 1; goal: at least 2 m along +x."
         ),
     )
 
