@@ -62,6 +62,11 @@ def test_every_file_of_the_repository_loads():
         comparison = load_comparison(path)
         assert len(sweep_specs(comparison)) > len(comparison.methods)
 
+    ablations = sorted((Path(__file__).parents[1] / "experiments" / "ablations").glob("*.toml"))
+    assert ablations
+    for path in ablations:
+        assert sweep_specs(load_comparison(path))
+
 
 @pytest.mark.parametrize("text,message", [
     (REDUCED.replace('title = "Octopus, 15 steps"', 'titel = "x"'), "unknown key"),

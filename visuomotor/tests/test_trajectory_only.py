@@ -46,3 +46,37 @@ def test_peg2d_inserts_within_a_few_iterations():
     assert min(means[-3:]) < 0.4 * means[0], means
     inserted = (distances < 0.1).any(axis=0)  # per condition: below 0.1 at some iteration
     assert inserted.sum() >= 3, distances.round(3)
+
+
+def test_the_true_model_ablation_linearises_mujoco_around_the_samples_mean():
+    """dynamics.source = "true_model": the LQR step sees MuJoCo's finite-difference
+    linearisation along the samples' mean, not the fit (whose residual spread it keeps)."""
+    from visuomotor.algorithms.ilqg import true_dynamics
+
+    task = envs.make("peg2d", horizon=30)
+    config = from_dict({"name": "t", "task": "peg2d",
+                        "algorithm": {"iterations": 1, "samples_per_condition": 3},
+                        "dynamics": {"source": "true_model", "prior": "none"}})
+    algorithm = TrajectoryOptimization(config, task)
+    state = algorithm.initial_state()
+    x = u = None
+
+    def keep(c, controller, n, key, noise_sigma, sample=algorithm.sampler.sample):
+        nonlocal x, u
+        batch = sample(c, controller, n, key, noise_sigma)
+        if c == 0:
+            x, u = np.asarray(batch.x), np.asarray(batch.u)
+        return batch
+
+    algorithm.sampler.sample = keep
+    algorithm.iterate(state)
+    _, used, _, _ = state.conditions[0].last
+    true = true_dynamics(task, 0, x.mean(0), u.mean(0))
+    np.testing.assert_allclose(used.F, true.F, atol=1e-9)
+    np.testing.assert_allclose(used.f, true.f, atol=1e-9)
+    fitted, _ = algorithm._fit_dynamics(state.conditions[0], x, u)
+    np.testing.assert_allclose(used.cov, fitted.cov)  # the spread is the fit's
+    assert np.abs(np.asarray(used.F) - np.asarray(fitted.F)).max() > 1e-3
+    with pytest.raises(ValueError, match=r"dynamics\.source"):
+        TrajectoryOptimization(from_dict({"name": "t", "task": "peg2d",
+                                          "dynamics": {"source": "oracle"}}), task)

@@ -32,6 +32,11 @@ class DynamicsConfig:
     #: its first iterations do nearly all the work (docs/benchmarks.md).
     em_iterations: int = 100
     warm_em_iterations: int = 2
+    #: Where guided policy search's per-step dynamics come from: "samples" (fitted, with
+    #: `prior`) or "true_model", an ablation: MuJoCo linearised by finite differences
+    #: around the samples' mean, with the fit's residual covariance. It tells how much a
+    #: run loses to its fitted models (docs/benchmarks.md, the swimmer).
+    source: str = "samples"
 
 
 @dataclass(frozen=True)

@@ -140,6 +140,9 @@ class TrajectoryOptimization:
         self.agent = task.make_agent(image_size=self.image_size())
         self.costs = [task_cost(task, c) for c in range(task.num_conditions)]
         self.sampler = make_sampler(config, task, self.agent)
+        if config.dynamics.source not in ("samples", "true_model"):
+            raise ValueError(f"dynamics.source must be 'samples' or 'true_model', not "
+                             f"{config.dynamics.source!r}")
 
     def image_size(self) -> tuple[int, int] | None:
         """Camera images to render with every sample (none: the controllers never look)."""
@@ -287,7 +290,19 @@ class TrajectoryOptimization:
         if cs.prior is not None:
             timed("gmm", cs.prior.update, x, u)
         dynamics, initial = timed("dynamics", self._fit_dynamics, cs, x, u)
+        if self.config.dynamics.source == "true_model":
+            dynamics = timed("dynamics", self._true_dynamics, c, x, u, dynamics)
         return batch, expansion, dynamics, initial
+
+    def _true_dynamics(self, c: int, x, u, fitted: LinearDynamics) -> LinearDynamics:
+        """The ablation `dynamics.source = "true_model"`: MuJoCo's own linearisation
+        around the samples' mean, with the fitted residual covariance (the spread the
+        expected costs and the KL bound see)."""
+        from visuomotor.algorithms.ilqg import true_dynamics
+
+        true = true_dynamics(self.task, c, np.asarray(x).mean(0), np.asarray(u).mean(0),
+                             agent=self.agent)
+        return LinearDynamics(F=true.F, f=true.f, cov=fitted.cov)
 
     def _epsilon(self, cs: ConditionState, expansion, dynamics, initial) -> float:
         """The KL bound kl_step * step_mult * T, after adapting the step multiplier."""
