@@ -4,7 +4,9 @@ For each fluid: the drag on one straight link crossing and running along the flu
 0.1 and 1 m/s; the time of one 20 s rollout; and how far iLQG with the true model
 gets the body from rest in 30 iterations (every iteration run, starting from the
 controller GPS starts from). A local method needs the fitted or true linear dynamics
-around a still body to show thrust: in MuJoCo's quadratic water they hardly do.
+around a still body to show thrust: in MuJoCo's quadratic water they hardly do. Last,
+how often the first noisy samples (torque noise of sd 20 N m) throw the joints against
+their limits, for holding controllers of several stiffnesses.
 
     uv run python visuomotor/benches/bench_swimmer_fluids.py [--iterations 30]
 """
@@ -46,6 +48,26 @@ def rollout_seconds(agent, repeats: int = 3) -> float:
     return best
 
 
+def joint_limit_fraction(fluid: str, stiffness: float, samples: int = 5) -> float:
+    """Fraction of the steps of `samples` noisy rollouts of GPS's first controller
+    (`stiffness`, torque noise of sd 20 N m) with a joint within 0.15 rad of its limit."""
+    import jax
+
+    from visuomotor.algorithms import TrajectoryOptimization
+    from visuomotor.config import from_dict
+
+    config = from_dict({"name": "limits", "task": "swimmer", "task_options": {"fluid": fluid},
+                        "initial_controller": {"initial_variance": 400.0, "final_weight": 1.0,
+                                               "hold_torque": False, "stiffness": stiffness}})
+    algorithm = TrajectoryOptimization(config, envs.make("swimmer", fluid=fluid))
+    controller = algorithm.initial_state().conditions[0].controller
+    batch = algorithm.sampler.sample(0, controller, samples, jax.random.PRNGKey(1), 2.0)
+    algorithm.close()
+    limit = float(algorithm.agent.model.jnt_range[3, 1])
+    joints = np.asarray(batch.x)[:, :, 3:5]
+    return float(np.mean(np.abs(joints) > limit - 0.15))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--iterations", type=int, default=30)
@@ -69,6 +91,11 @@ def main() -> None:
               f" {result.seconds:.0f} |")
     mujoco_row, resistive_row = rows
     print(f"\nrollout time, resistive / mujoco: {resistive_row[3] / mujoco_row[3]:.1f}x")
+    print("\n| holding stiffness | steps at a joint limit, water | resistive |")
+    print("| ---: | ---: | ---: |")
+    for stiffness in (1.0, 10.0, 100.0, 1000.0):
+        water, resistive = (joint_limit_fraction(f, stiffness) for f in ("mujoco", "resistive"))
+        print(f"| {stiffness:g} | {100 * water:.0f} % | {100 * resistive:.0f} % |", flush=True)
 
 
 if __name__ == "__main__":
