@@ -9,6 +9,7 @@ compared on the test rollouts' one-step predictions (rms per state block, agains
 speed (mean |d v_x / d u|, which is what the LQR step follows toward the goal).
 
     uv run python visuomotor/benches/bench_swimmer_dynamics_fit.py [--fluid resistive]
+        [--stiffness 1000]
 """
 
 from __future__ import annotations
@@ -43,10 +44,13 @@ def one_step_rms(F, f, x, u) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--fluid", default="mujoco", choices=("mujoco", "resistive"))
+    parser.add_argument("--stiffness", type=float, default=1.0,
+                        help="the holding controller's stiffness (default 1, GPS's)")
     args = parser.parse_args()
     config = from_dict({"name": "fit", "task": "swimmer", "task_options": {"fluid": args.fluid},
                         "initial_controller": {"initial_variance": 400.0, "final_weight": 1.0,
-                                               "hold_torque": False}})
+                                               "hold_torque": False,
+                                               "stiffness": args.stiffness}})
     task = envs.make("swimmer", fluid=args.fluid)
     algorithm = TrajectoryOptimization(config, task)
     state = algorithm.initial_state()
@@ -65,7 +69,8 @@ def main() -> None:
     algorithm.close()
     xt, ut = np.asarray(test.x), np.asarray(test.u)
     still = np.sqrt(((xt[:, 1:] - xt[:, :-1]) ** 2).mean(axis=(0, 1)))
-    print(f"fluid: {args.fluid}; one-step rms error on 20 test rollouts")
+    print(f"fluid: {args.fluid}, holding stiffness {args.stiffness:g}; one-step rms error"
+          " on 20 test rollouts")
     print("| dynamics | " + " | ".join(BLOCKS) + " | mean abs d v_x / d u |")
     print("| --- |" + " ---: |" * (len(BLOCKS) + 1))
     print("| nothing changes | " + " | ".join(f"{still[b].mean():.3f}" for b in BLOCKS.values())
