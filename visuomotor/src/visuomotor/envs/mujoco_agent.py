@@ -12,6 +12,7 @@ is first imported.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import weakref
 
@@ -28,6 +29,9 @@ from visuomotor.envs.tasks import Condition, Task
 #: Agents holding a renderer; closed at exit, while the modules a renderer's own
 #: finaliser needs are still there (else it prints an error at interpreter exit).
 _RENDERING: weakref.WeakSet = weakref.WeakSet()
+
+
+_NO_DRAG = contextlib.nullcontext()  # reusable; a model without drag steps as it is
 
 
 @atexit.register
@@ -54,6 +58,7 @@ class MujocoAgent:
                 f" nu {task.nu} (one degree of freedom per joint: hinges and slides)"
             )
         m.opt.timestep = task.dt / task.substeps
+        self._drag = resistive_drag.has_drag(m)  # decided once: physics() is per step
         self.data = mujoco.MjData(m)
         self._sites = [self._id(mujoco.mjtObj.mjOBJ_SITE, s) for s in task.ee_sites]
         self._site_bodies = [int(m.site_bodyid[s]) for s in self._sites]
@@ -99,7 +104,7 @@ class MujocoAgent:
     def physics(self):
         """The context for physics calls on this agent's model (stepping, forward,
         finite differences): it makes them feel the task's resistive drag, if any."""
-        return resistive_drag.acting(self.model)
+        return resistive_drag.acting(self.model) if self._drag else _NO_DRAG
 
     def _id(self, kind, name: str) -> int:
         i = mujoco.mj_name2id(self.model, kind, name)

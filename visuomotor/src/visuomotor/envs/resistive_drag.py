@@ -73,6 +73,7 @@ class _AttachedDrag:
         # 3-vectors (np.cross alone) costs more than MuJoCo's whole step.
         drag, velocity, force, torque = self.drag, self._velocity, self._force, self._torque
         length, normal, tangent = drag.length, drag.normal, drag.tangent
+        along, across = -length * tangent, -length * normal
         turning = normal * length**3 / 12.0
         for body in self.ids:
             # [angular; linear] velocity at the centre of mass, in world axes
@@ -81,9 +82,9 @@ class _AttachedDrag:
             tx, _, _, ty, _, _, tz, _, _ = d.xmat[body].tolist()  # the link's x axis
             v_t = vx * tx + vy * ty + vz * tz
             w_t = wx * tx + wy * ty + wz * tz
-            a, b = -length * tangent, -length * normal
-            force[:] = (a * v_t * tx + b * (vx - v_t * tx), a * v_t * ty + b * (vy - v_t * ty),
-                        a * v_t * tz + b * (vz - v_t * tz))
+            force[:] = (along * v_t * tx + across * (vx - v_t * tx),
+                        along * v_t * ty + across * (vy - v_t * ty),
+                        along * v_t * tz + across * (vz - v_t * tz))
             torque[:] = (-turning * (wx - w_t * tx), -turning * (wy - w_t * ty),
                          -turning * (wz - w_t * tz))
             mujoco.mj_applyFT(m, d, force, torque, d.xipos[body], body, d.qfrc_passive)
@@ -107,6 +108,7 @@ def attach(model: mujoco.MjModel, drag: ResistiveDrag) -> None:
 
 
 def has_drag(model: mujoco.MjModel) -> bool:
+    """Whether `drag` has been attached to `model`."""
     return id(model) in _ATTACHED
 
 
