@@ -34,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="visuomotor",
         description="Guided policy search (Levine et al., JMLR 2016) on JAX and MuJoCo.",
+        epilog="Compiled JAX functions are cached in ~/.cache/visuomotor/jax, so later "
+               "commands\nstart faster; VISUOMOTOR_JAX_CACHE=DIR moves the cache, "
+               "VISUOMOTOR_JAX_CACHE=off\nturns it off.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"visuomotor {__version__}")
     verbs = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -200,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from visuomotor import compilation_cache
+
+    compilation_cache.enable()  # later commands and Ray workers skip XLA's compiles
     return args.run(args)
 
 

@@ -256,6 +256,7 @@ def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers
             bar.update(1)
         bar.close()
         return
+    from visuomotor import compilation_cache
     from visuomotor.ray_env import import_ray
 
     ray_module = import_ray()
@@ -264,7 +265,8 @@ def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers
     if started:
         ray_module.init(address=ray_address, num_cpus=None if ray_address else workers,
                         include_dashboard=False, log_to_driver=False,
-                        runtime_env={"env_vars": SINGLE_THREADED})
+                        runtime_env={"env_vars": {**SINGLE_THREADED,
+                                                  **compilation_cache.child_environment()}})
     try:
         remote = ray_module.remote(num_cpus=1, max_retries=1)(_run_one)
         pending = [remote.remote(c, str(runs_dir.resolve())) for c in configs]
