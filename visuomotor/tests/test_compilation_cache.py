@@ -40,3 +40,9 @@ def test_jaxs_own_setting_is_kept(tmp_path):
 def test_off_writes_nothing(tmp_path):
     assert _run({"VISUOMOTOR_JAX_CACHE": "off"}, tmp_path) == "None"
     assert not (tmp_path / "xdg").exists()
+
+
+def test_an_unwritable_directory_warns_and_runs_without(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert _run({"VISUOMOTOR_JAX_CACHE": str(blocker / "cache")}, tmp_path) == "None"

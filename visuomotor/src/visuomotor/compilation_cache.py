@@ -17,6 +17,7 @@ stale entry is never loaded for a different program.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 #: The environment variable that chooses the cache directory ("off": no cache).
@@ -56,7 +57,12 @@ def enable() -> Path | None:
     path = chosen_dir()
     if path is None:
         return None
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:  # a read-only home: run without the cache, say why
+        warnings.warn(f"JAX compilation cache off: cannot create {path} ({error}); set "
+                      f"{ENV}=DIR to a writable folder or {ENV}=off", stacklevel=2)
+        return None
     os.environ["JAX_COMPILATION_CACHE_DIR"] = str(path)
     for name, value in _JAX_SETTINGS.items():
         os.environ.setdefault(name, value)
