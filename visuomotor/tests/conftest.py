@@ -1,8 +1,10 @@
 """Offscreen rendering on the CPU (Mesa EGL) for every test that renders, and one JAX
-compilation cache for the whole session and the processes it starts (CLI subprocesses,
-Ray workers): most of a short test's time is XLA compiling functions that another test
-compiled already. `.jax-cache/` in the repository (ignored by git) unless
-VISUOMOTOR_JAX_CACHE says otherwise; a fresh checkout starts cold, as CI does."""
+compilation cache for the session and the processes it starts (CLI subprocesses, Ray
+workers), kept between sessions: a rerun loads what the last one compiled (the cube
+pipeline test 101 s cold, 44 s warm). A fresh checkout starts cold, as CI does, and
+gains little (the whole suite 1,766 s against 1,784 s without the cache).
+`.jax-cache/` in the repository (ignored by git) unless VISUOMOTOR_JAX_CACHE says
+otherwise."""
 
 import os
 from pathlib import Path

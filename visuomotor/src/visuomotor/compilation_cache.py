@@ -4,7 +4,8 @@ Much of a short run's time is XLA compiling the same functions again: every `vis
 command, every Ray worker of a comparison grid and every test process compiled them
 from scratch. With the cache on, each compiled function is written to disk once and
 loaded by every later process (2D insertion's trajectory-only test: 27 s with a cold
-cache, 17 s warm; the cube pipeline test 101 s and 44 s).
+cache, 17 s warm; the cube pipeline test 101 s and 44 s). Within one process JAX
+already keeps what it compiled, so a single cold run gains little.
 
 `enable()` turns it on for this process and, through the environment, for the
 processes it starts (Ray workers, subprocesses). Where: `$VISUOMOTOR_JAX_CACHE`, else
