@@ -80,3 +80,28 @@ def test_the_true_model_ablation_linearises_mujoco_around_the_samples_mean():
     with pytest.raises(ValueError, match=r"dynamics\.source"):
         TrajectoryOptimization(from_dict({"name": "t", "task": "peg2d",
                                           "dynamics": {"source": "oracle"}}), task)
+
+
+def test_dynamics_prior_strength_weighs_the_gmm_prior():
+    """dynamics.prior_strength reaches each condition's GMM prior (its pseudo-counts m
+    and n0 scale with it); zero or less is refused with the fix."""
+    task = envs.make("peg2d", horizon=30)
+
+    def config(strength):
+        return from_dict({"name": "t", "task": "peg2d",
+                          "dynamics": {"prior": "gmm", "prior_strength": strength}})
+
+    state = TrajectoryOptimization(config(0.1), task).initial_state()
+    assert {cs.prior.strength for cs in state.conditions} == {0.1}
+    rng = np.random.default_rng(0)
+    x, u = rng.normal(size=(5, task.T, task.dX)), rng.normal(size=(5, task.T, task.dU))
+    prior = state.conditions[0].prior
+    prior.update(x, u)
+    points = np.concatenate([x[:, :-1], u[:, :-1], x[:, 1:]], axis=2).swapaxes(0, 1)
+    weak = prior.step_prior(points[3])
+    prior.strength = 1.0
+    full = prior.step_prior(points[3])
+    np.testing.assert_allclose([weak.m, weak.n0], 0.1 * np.array([full.m, full.n0]))
+    np.testing.assert_allclose(weak.Phi, 0.1 * full.Phi)
+    with pytest.raises(ValueError, match=r"prior_strength = 0.0.*prior = 'none'"):
+        TrajectoryOptimization(config(0.0), task).initial_state()

@@ -26,6 +26,9 @@ class DynamicsConfig:
     max_clusters: int = 20
     min_samples_per_cluster: int = 40
     max_samples: int = 20
+    #: The prior's weight in samples' worth (the authors' `strength`): its mean counts
+    #: as `prior_strength` points and its covariance as that many points' scatter.
+    prior_strength: float = 1.0
     regularization: float = 1e-6
     #: EM iterations when the mixture starts afresh (first fit, or K changed) and when it
     #: is warm-started from the previous iteration's fit: a warm start is already close,

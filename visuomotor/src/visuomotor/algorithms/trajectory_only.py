@@ -177,9 +177,12 @@ class TrajectoryOptimization:
             prior = None
             if self.config.dynamics.prior == "gmm":
                 d = self.config.dynamics
+                if not d.prior_strength > 0:
+                    raise ValueError(f"dynamics.prior_strength = {d.prior_strength}: must be "
+                                     f"> 0 (for no prior write dynamics.prior = 'none')")
                 prior = GMMPrior(max_samples=d.max_samples, max_clusters=d.max_clusters,
                                  min_samples_per_cluster=d.min_samples_per_cluster,
-                                 iterations=d.em_iterations,
+                                 strength=d.prior_strength, iterations=d.em_iterations,
                                  warm_iterations=d.warm_em_iterations,
                                  regularization=d.regularization,
                                  seed=self.config.seed * 1000 + c)
