@@ -10,6 +10,7 @@ import pytest
 from visuomotor import envs
 from visuomotor.algorithms import TrajectoryOptimization
 from visuomotor.config import from_dict, load_config
+from visuomotor.dynamics.regression import transition_points
 from visuomotor.envs import rollout
 from visuomotor.sampling import controller_policy
 
@@ -97,7 +98,7 @@ def test_dynamics_prior_strength_weighs_the_gmm_prior():
     x, u = rng.normal(size=(5, task.T, task.dX)), rng.normal(size=(5, task.T, task.dU))
     prior = state.conditions[0].prior
     prior.update(x, u)
-    points = np.concatenate([x[:, :-1], u[:, :-1], x[:, 1:]], axis=2).swapaxes(0, 1)
+    points = np.asarray(transition_points(x, u))
     weak = prior.step_prior(points[3])
     prior.strength = 1.0
     full = prior.step_prior(points[3])
