@@ -132,8 +132,9 @@ class BADMMGPS(TrajectoryOptimization):
         # The mixture settings are the dynamics prior's ([dynamics]).
         priors = [None if g.policy_prior == "none" else gps.PolicyPrior(
             max_samples=d.max_samples, max_clusters=d.max_clusters,
-            min_samples_per_cluster=d.min_samples_per_cluster, iterations=d.em_iterations,
-            warm_iterations=d.warm_em_iterations, regularization=d.regularization,
+            min_samples_per_cluster=d.min_samples_per_cluster, strength=d.prior_strength,
+            iterations=d.em_iterations, warm_iterations=d.warm_em_iterations,
+            regularization=d.regularization,
             seed=self.config.seed * 1000 + 500 + c) for c in range(self.task.num_conditions)]
         return GPSState(iteration=base.iteration, conditions=base.conditions, key=base.key,
                         policy=policy, duals=duals, policy_priors=priors)
