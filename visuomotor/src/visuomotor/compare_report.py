@@ -120,22 +120,26 @@ def _markdown(results: dict[str, Any]) -> str:
 def plot_curves(results: dict[str, Any], path: Path) -> None:
     """One panel per comparison: each method's best setting, distance vs total samples,
     mean over seeds with the range shaded (dash-dotted: a network alone); iLQG's line
-    dashed."""
+    dashed. Colours from tab20, its ten dark shades first: a grid has up to 14 methods
+    and the default cycle of 10 would give two of them one colour."""
     from visuomotor.viz import _pyplot
 
     plt = _pyplot()
     items = list(results["comparisons"].items())
     fig, axes = plt.subplots(1, len(items), figsize=(5.5 * len(items), 4.2), squeeze=False)
+    tab20 = plt.get_cmap("tab20").colors
+    colours = tab20[0::2] + tab20[1::2]
     for ax, s in zip(axes[0], [s for _, s in items], strict=True):
-        for label, m in s["methods"].items():
+        for index, (label, m) in enumerate(s["methods"].items()):
             if not m["curves"]:
                 continue
             length = min(len(c) for c in m["curves"])
             curves = np.array([c[:length] for c in m["curves"]])  # (seeds, iterations, 2)
             xs, ys = curves[0, :, 0], curves[:, :, 1]
-            (line,) = ax.plot(xs, ys.mean(0), lw=2, label=label,
-                              ls="-." if m["metric"] == "policy_distance" else "-")
-            ax.fill_between(xs, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.15)
+            colour = colours[index % len(colours)]
+            ax.plot(xs, ys.mean(0), lw=2, label=label, color=colour,
+                    ls="-." if m["metric"] == "policy_distance" else "-")
+            ax.fill_between(xs, ys.min(0), ys.max(0), color=colour, alpha=0.15)
         if "ilqg" in s:
             ax.axhline(s["ilqg"]["final_distance"], ls="--", color="k", lw=1,
                        label="iLQG, true model")
