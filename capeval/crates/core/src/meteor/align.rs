@@ -7,6 +7,8 @@
 //! path inherits the distances of the matches tried before it at the same position; chunks
 //! are recounted on the final alignment.
 
+use std::collections::BinaryHeap;
+
 use super::paraphrase::{Paraphrases, PhraseStarts, TwoWordRanges};
 
 /// Module numbers, in the order the jar runs them for English.
@@ -136,11 +138,12 @@ impl WordSet for Vec<u64> {
 /// No match (the end of a path's chain of matches).
 const NO_MATCH: u32 = u32::MAX;
 
-/// A partial alignment of the search. The matches it took are a chain through the
-/// search's arena (each node points to the one taken before it), so that branching a
-/// path copies a few numbers instead of a list.
-#[derive(Clone)]
-struct Path<S> {
+/// Where a partial alignment of the search stands: what it ranks by, and the last match
+/// it took. The matches it took are a chain through the search's arena (each node points
+/// to the one taken before it), so that branching a path copies a few numbers instead of
+/// a list.
+#[derive(Clone, Copy)]
+struct Progress {
     last_taken: u32,
     matches1: u32,
     matches2: u32,
@@ -148,6 +151,46 @@ struct Path<S> {
     idx: usize,
     last_match_end: Option<usize>,
     distance: u32,
+}
+
+impl Progress {
+    const START: Progress = Progress { last_taken: NO_MATCH, matches1: 0, matches2: 0, chunks: 0,
+                                       idx: 0, last_match_end: None, distance: 0 };
+
+    /// Count `m` into the search statistics (the jar's int fields: `x += len * weight`
+    /// truncates the sum).
+    fn take(&mut self, m: &Match) {
+        let w = SEARCH_WEIGHTS[m.module];
+        self.matches1 = (self.matches1 as f64 + m.match_length as f64 * w) as u32;
+        self.matches2 = (self.matches2 as f64 + m.length as f64 * w) as u32;
+        if self.last_match_end.is_some_and(|end| m.match_start != end) {
+            self.chunks += 1;
+        }
+        self.idx = m.start + m.length;
+        self.last_match_end = Some(m.match_start + m.match_length);
+    }
+
+    /// Add a match's distance. It saturates where the jar's int would wrap, which takes
+    /// 2^31 summed word offsets: captions of about a million characters, which the jar
+    /// does not finish in hours.
+    fn add_distance(&mut self, m: &Match) {
+        self.distance = self.distance.saturating_add(m.start.abs_diff(m.match_start) as u32);
+    }
+
+    /// The jar's ranking as one number, smallest first: more weighted matches, then fewer
+    /// chunks, then less distance; `order` (the path's place) breaks ties.
+    fn rank(&self, order: u32) -> u128 {
+        let unmatched = u32::MAX - (self.matches1 + self.matches2);
+        (unmatched as u128) << 96 | (self.chunks as u128) << 64 | (self.distance as u128) << 32
+            | order as u128
+    }
+}
+
+/// A partial alignment of the search: its progress and the words of each sentence it
+/// has used.
+#[derive(Clone)]
+struct Path<S> {
+    progress: Progress,
     used1: S,
     used2: S,
 }
@@ -163,25 +206,46 @@ impl<S: WordSet> Path<S> {
         (m.match_start..m.match_start + m.match_length).for_each(|i| self.used1.insert(i));
     }
 
-    /// Count `m` into the search statistics (the jar's int fields: `x += len * weight`
-    /// truncates the sum).
-    fn take(&mut self, m: &Match) {
-        let w = SEARCH_WEIGHTS[m.module];
-        self.matches1 = (self.matches1 as f64 + m.match_length as f64 * w) as u32;
-        self.matches2 = (self.matches2 as f64 + m.length as f64 * w) as u32;
-        if self.last_match_end.is_some_and(|end| m.match_start != end) {
-            self.chunks += 1;
+    /// Every path this one can become at reference word `current`, in the jar's order
+    /// (each candidate match, then leaving the word unmatched), as (match taken, progress).
+    fn successors(&self, stage: &Stage, fixed: &[Option<Match>], current: usize,
+                  mut emit: impl FnMut(Option<Match>, Progress)) {
+        let mut p = self.progress;
+        if current == stage.matches.len() {
+            if p.last_match_end.is_some() {
+                p.chunks += 1; // close the last chunk
+            }
+            return emit(None, p);
         }
-        self.idx = m.start + m.length;
-        self.last_match_end = Some(m.match_start + m.match_length);
-    }
-
-    /// The jar's ranking as one number, smallest first: more weighted matches, then fewer
-    /// chunks, then less distance; `order` (the path's place) breaks ties.
-    fn rank(&self, order: u32) -> u128 {
-        let unmatched = u32::MAX - (self.matches1 + self.matches2);
-        (unmatched as u128) << 96 | (self.chunks as u128) << 64 | (self.distance as u128) << 32
-            | order as u128
+        if self.used2.contains(current) {
+            if current < p.idx {
+                emit(None, p); // inside a match taken earlier
+            } else if let Some(m) = fixed[p.idx] {
+                // A match fixed before the search starts here.
+                p.take(&m);
+                p.add_distance(&m);
+                emit(None, p);
+            }
+            return;
+        }
+        for m in &stage.matches[current] {
+            if self.is_used(m) {
+                continue;
+            }
+            let mut taken = p;
+            taken.take(m);
+            emit(Some(*m), taken);
+            // Quirk: the jar adds the distance to the path it branched from, so later
+            // candidates (and the skipping path) inherit the distances of earlier ones.
+            p.add_distance(m);
+        }
+        // Or leave this reference word unmatched.
+        if p.last_match_end.is_some() {
+            p.chunks += 1;
+            p.last_match_end = None;
+        }
+        p.idx += 1;
+        emit(None, p);
     }
 }
 
@@ -300,90 +364,112 @@ fn best_alignment(stage: &Stage) -> Vec<Option<Match>> {
     }
 }
 
-/// Keep the `k` best paths in `paths`, best first; equal paths keep their order, as with
-/// the jar's stable `Collections.sort`.
-fn keep_best<S: WordSet>(paths: &mut Vec<Path<S>>, k: usize, keys: &mut Vec<u128>,
-                         spare: &mut Vec<Path<S>>) {
-    keys.clear();
-    keys.extend(paths.iter().enumerate().map(|(i, p)| p.rank(i as u32)));
-    // The place makes every key distinct, so an unstable sort gives the stable order.
-    if keys.len() > k {
-        keys.select_nth_unstable(k - 1);
-        keys.truncate(k);
-    }
-    keys.sort_unstable();
-    spare.clear();
-    spare.extend(keys.iter().map(|&key| paths[key as u32 as usize].clone()));
-    std::mem::swap(paths, spare);
+/// A path of the next step before it is built: its rank, the current path it comes
+/// from, the match it takes there, and its progress.
+struct Successor {
+    rank: u128,
+    parent: usize,
+    taken: Option<Match>,
+    progress: Progress,
 }
 
-/// The beam search, left to right over the reference words.
+impl PartialEq for Successor {
+    fn eq(&self, other: &Self) -> bool {
+        self.rank == other.rank
+    }
+}
+
+impl Eq for Successor {}
+
+impl PartialOrd for Successor {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Successor {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.rank.cmp(&other.rank)
+    }
+}
+
+/// The `BEAM_SIZE` best successors of one step, chosen as they are generated.
+///
+/// The jar lists every successor, sorts the list (stably) and keeps the first 40. With a
+/// long hypothesis a common reference word has thousands of candidate matches, so that
+/// list, and each path's copy of the words it used, grew with the caption. A successor's
+/// rank needs only its progress, so only the kept ones are built; its place in the
+/// generation order breaks ties, which makes the choice the stable sort's.
+struct Beam {
+    best: BinaryHeap<Successor>,
+    generated: u32,
+}
+
+impl Beam {
+    fn new() -> Self {
+        Beam { best: BinaryHeap::with_capacity(BEAM_SIZE + 1), generated: 0 }
+    }
+
+    fn offer(&mut self, parent: usize, taken: Option<Match>, progress: Progress) {
+        let rank = progress.rank(self.generated);
+        self.generated += 1;
+        if self.best.len() == BEAM_SIZE {
+            if self.best.peek().is_some_and(|worst| worst.rank < rank) {
+                return;
+            }
+            self.best.pop();
+        }
+        self.best.push(Successor { rank, parent, taken, progress });
+    }
+
+    /// The kept successors, best first, built from the `paths` they come from; the
+    /// matches they take go into the arena. Empties the beam for the next step.
+    fn build<S: WordSet>(&mut self, paths: &[Path<S>], arena: &mut Vec<(Match, u32)>)
+                         -> Vec<Path<S>> {
+        self.generated = 0;
+        std::mem::take(&mut self.best).into_sorted_vec().into_iter().map(|s| {
+            let parent = &paths[s.parent];
+            let mut path = Path { progress: s.progress, used1: parent.used1.clone(),
+                                  used2: parent.used2.clone() };
+            if let Some(m) = s.taken {
+                path.set_used(&m);
+                arena.push((m, parent.progress.last_taken));
+                path.progress.last_taken = arena.len() as u32 - 1;
+            }
+            path
+        }).collect()
+    }
+}
+
+/// The beam search, left to right over the reference words. Its memory is the kept
+/// paths' used-word sets and at most `BEAM_SIZE` arena nodes per reference word, however
+/// many candidates there are.
 fn resolve<S: WordSet>(stage: &Stage, fixed: Vec<Option<Match>>) -> Vec<Option<Match>> {
     let n = stage.matches.len();
-    let mut start = Path { last_taken: NO_MATCH, matches1: 0, matches2: 0, chunks: 0, idx: 0,
-                           last_match_end: None, distance: 0,
-                           used1: S::empty(stage.keys1.len()), used2: S::empty(n) };
+    let mut start = Path { progress: Progress::START, used1: S::empty(stage.keys1.len()),
+                           used2: S::empty(n) };
     fixed.iter().flatten().for_each(|m| start.set_used(m));
     // Taken matches: (match, the node taken before it).
-    let mut taken_matches: Vec<(Match, u32)> = Vec::new();
-    let (mut paths, mut next, mut spare) = (Vec::new(), vec![start], Vec::new());
-    let mut keys = Vec::new();
+    let mut arena: Vec<(Match, u32)> = Vec::new();
+    let mut paths = vec![start];
+    let mut beam = Beam::new();
     for current in 0..=n {
-        std::mem::swap(&mut paths, &mut next);
-        next.clear();
-        keep_best(&mut paths, BEAM_SIZE, &mut keys, &mut spare);
-        for path in &paths {
-            let mut path = path.clone();
-            if current == n {
-                if path.last_match_end.is_some() {
-                    path.chunks += 1; // close the last chunk
-                }
-                next.push(path);
-                continue;
-            }
-            if path.used2.contains(current) {
-                if current < path.idx {
-                    next.push(path); // inside a match taken earlier
-                } else if let Some(m) = fixed[path.idx] {
-                    // A match fixed before the search starts here.
-                    path.take(&m);
-                    path.distance += m.start.abs_diff(m.match_start) as u32;
-                    next.push(path);
-                }
-                continue;
-            }
-            for m in &stage.matches[current] {
-                if path.is_used(m) {
-                    continue;
-                }
-                let mut taken = path.clone();
-                taken.set_used(m);
-                taken_matches.push((*m, path.last_taken));
-                taken.last_taken = taken_matches.len() as u32 - 1;
-                taken.take(m);
-                // Quirk: the jar adds the distance to the path it branched from, so later
-                // candidates (and the skipping path) inherit the distances of earlier ones.
-                path.distance += m.start.abs_diff(m.match_start) as u32;
-                next.push(taken);
-            }
-            // Or leave this reference word unmatched.
-            if path.last_match_end.is_some() {
-                path.chunks += 1;
-                path.last_match_end = None;
-            }
-            path.idx += 1;
-            next.push(path);
+        for (parent, path) in paths.iter().enumerate() {
+            path.successors(stage, &fixed, current,
+                            |taken, progress| beam.offer(parent, taken, progress));
         }
+        let next = beam.build(&paths, &mut arena);
         if next.is_empty() {
             // The jar warns and goes on with its best path (never seen on real captions).
-            next.push(paths[0].clone());
+            paths.truncate(1);
+        } else {
+            paths = next;
         }
     }
-    keep_best(&mut next, 1, &mut keys, &mut spare);
     let mut matches = fixed;
-    let mut node = next[0].last_taken;
+    let mut node = paths[0].progress.last_taken;
     while node != NO_MATCH {
-        let (m, before) = taken_matches[node as usize];
+        let (m, before) = arena[node as usize];
         matches[m.start] = Some(m);
         node = before;
     }
