@@ -102,7 +102,8 @@ def submit_and_enqueue(request: Request, session: Session, principal: Principal,
     team = session.get(Team, principal.team_id)
     try:
         subs = submit(session, team, challenge, filename or "results.json", data,
-                      max_bytes=state.settings.max_upload_bytes, **fields)
+                      max_bytes=state.settings.max_upload_bytes,
+                      max_caption_chars=state.settings.max_caption_chars, **fields)
         session.commit()
     except BaseException:
         session.rollback()

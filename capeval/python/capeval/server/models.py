@@ -251,6 +251,9 @@ class Submission(Base):
     num_captions: Mapped[int] = mapped_column(Integer, default=0)
     #: Scoring attempts started (a crashed worker's job is retried).
     attempts: Mapped[int] = mapped_column(Integer, default=0)
+    #: Attempts since it was last queued whose worker died before finishing: bounded
+    #: (`ScoringLimits.max_attempts`), so a job that kills every worker stops being retried.
+    lost_attempts: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     created_at: Mapped[datetime] = _timestamp()
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
 

@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from capeval.server.core.db import make_engine, session_factory
 from capeval.server.models import Status, Submission
-from capeval.server.services.scoring import score_submission
+from capeval.server.services.scoring import DEFAULT_LIMITS, ScoringLimits, score_submission
 
 log = logging.getLogger(__name__)
 
@@ -57,9 +57,11 @@ class InProcessQueue:
     was lost, or submissions queued for rescoring by `capeval admin rescore` from another
     process), so nothing queued waits forever."""
 
-    def __init__(self, sessions: sessionmaker[Session], poll_seconds: float = 5.0) -> None:
+    def __init__(self, sessions: sessionmaker[Session], poll_seconds: float = 5.0,
+                 limits: ScoringLimits = DEFAULT_LIMITS) -> None:
         self._sessions = sessions
         self._poll_seconds = poll_seconds
+        self._limits = limits
         self._jobs: queue.Queue[int | None] = queue.Queue()
         self._thread = threading.Thread(target=self._work, name="capeval-scoring", daemon=True)
         self._thread.start()
@@ -93,7 +95,7 @@ class InProcessQueue:
                 self._jobs.task_done()
                 return
             try:
-                status = score_submission(self._sessions, submission_id)
+                status = score_submission(self._sessions, submission_id, self._limits)
                 log.info("submission %s: %s", submission_id, status,
                          extra={"submission_id": submission_id, "status": str(status)})
             except Exception:  # the job stays recoverable; the worker goes on
@@ -129,10 +131,11 @@ class ProcrastinateQueue:
     itself turns bad input into a failed submission, so only infrastructure errors
     (a lost connection) are retried."""
 
-    def __init__(self, database_url: str) -> None:
+    def __init__(self, database_url: str, limits: ScoringLimits = DEFAULT_LIMITS) -> None:
         import procrastinate
 
         self.database_url = database_url
+        self.limits = limits
         self.app = procrastinate.App(
             connector=procrastinate.PsycopgConnector(conninfo=_conninfo(database_url)))
         self._sessions: sessionmaker[Session] | None = None
@@ -222,4 +225,4 @@ class ProcrastinateQueue:
         return self._sessions
 
     def _score(self, submission_id: int) -> str:
-        return str(score_submission(self._sessionmaker(), submission_id))
+        return str(score_submission(self._sessionmaker(), submission_id, self.limits))

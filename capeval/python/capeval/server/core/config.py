@@ -20,7 +20,8 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
-from capeval.server.services.submissions import MAX_UPLOAD_BYTES
+from capeval.server.services.scoring import DEFAULT_LIMITS as _LIMITS
+from capeval.server.services.submissions import MAX_CAPTION_CHARS, MAX_UPLOAD_BYTES
 
 
 class Settings(BaseSettings):
@@ -35,6 +36,16 @@ class Settings(BaseSettings):
                             "procrastinate (separate `capeval worker` processes) for PostgreSQL")
     max_upload_bytes: int = Field(MAX_UPLOAD_BYTES, gt=0,
                                   description="largest upload accepted, zips unpacked included")
+    max_caption_chars: int = Field(MAX_CAPTION_CHARS, gt=0, description="longest caption "
+                                   "accepted, in characters (COCO's are under 300)")
+    scoring_memory_bytes: int | None = Field(
+        _LIMITS.memory_bytes, gt=0, description="address space a scoring job's process "
+        "may use; a job over it ends failed, the worker goes on (empty: no limit)")
+    scoring_timeout_seconds: float | None = Field(
+        _LIMITS.timeout_seconds, gt=0, description="time a scoring job may take")
+    scoring_max_attempts: int = Field(
+        _LIMITS.max_attempts, ge=1, description="times a job is started when its worker "
+        "dies each time (killed, out of the machine's memory) before it ends failed")
     database_pool_size: int = Field(20, ge=1, description="database connections the "
                                     "requests of one server process use at once")
     log_format: Literal["json", "text"] = Field("json", description="one JSON object per "

@@ -30,6 +30,11 @@ from capeval.server.models import (
 
 #: Default upload limit: a results file for the 40,775 test2014 images is ~4 MB.
 MAX_UPLOAD_BYTES = 50 * 1024 * 1024
+#: Default caption limit, in characters: COCO's human captions are under 300, and what
+#: is far longer is a broken or hostile file whose scoring costs time and memory.
+MAX_CAPTION_CHARS = 2_000
+#: How many over-long captions a refusal names.
+_LISTED = 5
 
 
 class SubmissionRefused(ValueError):
@@ -82,7 +87,8 @@ _images_lock = threading.Lock()
 
 
 def receive(session: Session, team: Team, split: Split, upload: Upload,
-            max_bytes: int = MAX_UPLOAD_BYTES) -> Submission:
+            max_bytes: int = MAX_UPLOAD_BYTES,
+            max_caption_chars: int = MAX_CAPTION_CHARS) -> Submission:
     """Validate `upload` and store it as a queued submission (the caller enqueues its
     scoring job after committing). Raises `SubmissionRefused`."""
     if len(upload.data) > max_bytes:
@@ -97,6 +103,7 @@ def receive(session: Session, team: Team, split: Split, upload: Upload,
     except io.CaptionFileError as error:
         source = upload.filename
         raise SubmissionRefused(422, [f"{source}: {p}" for p in error.problems]) from None
+    _check_caption_lengths(upload.filename, results, max_caption_chars)
 
     # Write to the team's row before counting, so that concurrent uploads count each
     # other: on PostgreSQL the update locks the row until commit; on SQLite it opens the
@@ -114,6 +121,20 @@ def receive(session: Session, team: Team, split: Split, upload: Upload,
     sub.advance(Status.VALIDATED)
     sub.advance(Status.QUEUED)
     return sub
+
+
+def _check_caption_lengths(filename: str, results: dict[int, str], limit: int) -> None:
+    """Refuse captions over `limit` characters, naming their images."""
+    long = [(i, len(c)) for i, c in results.items() if len(c) > limit]
+    if not long:
+        return
+    problems = [f"{filename}: image_id {i}: the caption has {n:,} characters, more than the "
+                f"limit of {limit:,}. Fix: submit one sentence per image"
+                for i, n in long[:_LISTED]]
+    if len(long) > _LISTED:
+        problems.append(f"{filename}: ... and {len(long) - _LISTED} more captions over "
+                        f"{limit:,} characters")
+    raise SubmissionRefused(422, problems)
 
 
 def _check_limits(session: Session, team: Team, split: Split) -> None:

@@ -19,6 +19,7 @@ from sqlalchemy.orm import Session
 
 from capeval.server.models import Challenge, Submission, Team
 from capeval.server.services.submissions import (
+    MAX_CAPTION_CHARS,
     MAX_UPLOAD_BYTES,
     SubmissionRefused,
     Upload,
@@ -106,7 +107,8 @@ def _read_bounded(archive: zipfile.ZipFile, info: zipfile.ZipInfo, budget: int) 
 def submit(session: Session, team: Team, challenge: Challenge, filename: str, data: bytes,
            *, split: str | None = None, method_name: str = "", description: str = "",
            paper_url: str | None = None,
-           max_bytes: int = MAX_UPLOAD_BYTES) -> list[Submission]:
+           max_bytes: int = MAX_UPLOAD_BYTES,
+           max_caption_chars: int = MAX_CAPTION_CHARS) -> list[Submission]:
     """Receive an upload (one results JSON, or a zip of one per split) as queued
     submissions, all of them or none: every file is checked and every problem reported
     before anything is stored. The caller commits, then enqueues their scoring jobs."""
@@ -140,7 +142,8 @@ def submit(session: Session, team: Team, challenge: Challenge, filename: str, da
         upload = Upload(member, content, method_name=method_name, description=description,
                         paper_url=paper_url)
         try:
-            received.append(receive(session, team, splits[name], upload, max_bytes=max_bytes))
+            received.append(receive(session, team, splits[name], upload, max_bytes=max_bytes,
+                                    max_caption_chars=max_caption_chars))
         except SubmissionRefused as refusal:  # the caller rolls back: nothing is stored
             refusals.append(refusal)
     if refusals:
