@@ -4,9 +4,10 @@
 //! with the GIL released (`py.detach`), parallel over images on rayon's pool.
 
 use capeval_core::bleu::BleuStats;
-use capeval_core::cider::{CiderD, SIGMA};
-use capeval_core::corpus::Vocab;
+use capeval_core::cider::{CiderD, DocumentFrequencies, TableError, SIGMA};
+use capeval_core::corpus::{pack, Vocab, MAX_N};
 use capeval_core::evaluate::{self as core, Metrics};
+use capeval_core::numeric;
 use capeval_core::meteor::normalise::Normaliser;
 use capeval_core::meteor::score::Stats;
 use capeval_core::meteor::stem::EnglishStemmer;
@@ -15,9 +16,10 @@ use capeval_core::ptb;
 use pyo3::exceptions::{PyKeyError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use rustc_hash::FxHashMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 // The core allocates many small vectors per caption from several threads at once.
 #[global_allocator]
@@ -219,6 +221,100 @@ fn evaluate<'py>(
     Ok(out)
 }
 
+/// `numpy.mean` of `values` (pairwise summation), as the official corpus means are taken.
+#[pyfunction]
+fn numpy_mean(values: Vec<f64>) -> f64 {
+    numeric::numpy_mean(&values)
+}
+
+/// Document frequencies of CIDEr-D n-grams over a number of documents (images): the table
+/// self-critical training code precomputes on its training references.
+#[pyclass(frozen, module = "capeval._core")]
+struct CiderDocumentFrequencies {
+    /// The tokens of the n-grams (a corpus using the table interns into a copy of it).
+    vocab: Vocab,
+    frequencies: Arc<DocumentFrequencies>,
+}
+
+/// An n-gram as Python writes its tuple key: `('a', 'man')`, `('a',)`.
+fn python_tuple(ngram: &[String]) -> String {
+    let items: Vec<String> = ngram.iter().map(|t| format!("'{t}'")).collect();
+    let comma = if items.len() == 1 { "," } else { "" };
+    format!("({}{comma})", items.join(", "))
+}
+
+/// A document frequency as a count: a non-negative whole number (the pickles store floats).
+fn as_count(df: f64, ngram: &[String]) -> PyResult<u32> {
+    if df.is_finite() && df >= 0.0 && df.fract() == 0.0 && df <= u32::MAX as f64 {
+        Ok(df as u32)
+    } else {
+        Err(PyValueError::new_err(format!(
+            "the document frequency of {} is {df}, not a whole number of documents",
+            python_tuple(ngram)
+        )))
+    }
+}
+
+#[pymethods]
+impl CiderDocumentFrequencies {
+    /// `ngrams[k]` (1 to 4 tokens) is in `counts[k]` of the `num_documents` documents.
+    #[new]
+    fn new(py: Python<'_>, ngrams: Vec<Vec<String>>, counts: Vec<f64>,
+           num_documents: f64) -> PyResult<Self> {
+        if ngrams.len() != counts.len() {
+            return Err(PyValueError::new_err(format!(
+                "{} n-grams but {} document frequencies", ngrams.len(), counts.len())));
+        }
+        let mut vocab = Vocab::new();
+        let mut entries = Vec::with_capacity(ngrams.len());
+        for (ngram, &df) in ngrams.iter().zip(&counts) {
+            if ngram.is_empty() || ngram.len() > MAX_N {
+                return Err(PyValueError::new_err(format!(
+                    "the n-gram {} has {} tokens: CIDEr-D counts n-grams of 1 to {MAX_N}",
+                    python_tuple(ngram), ngram.len())));
+            }
+            let ids: Vec<u32> = ngram.iter().map(|t| vocab.intern(t)).collect();
+            entries.push((pack(&ids), as_count(df, ngram)?));
+        }
+        let frequencies = py
+            .detach(|| DocumentFrequencies::from_entries(&entries, num_documents))
+            .map_err(|e| PyValueError::new_err(match e {
+                TableError::Repeated(k) => format!(
+                    "the n-gram {} is listed twice (two keys spell the same tokens)",
+                    python_tuple(&ngrams[k])),
+                other => other.to_string(),
+            }))?;
+        Ok(CiderDocumentFrequencies { vocab, frequencies: Arc::new(frequencies) })
+    }
+
+    /// Number of documents the frequencies were counted over (`ref_len` of the pickle).
+    #[getter]
+    fn num_documents(&self) -> f64 {
+        self.frequencies.num_documents()
+    }
+
+    /// Number of n-grams.
+    fn __len__(&self) -> usize {
+        self.frequencies.len()
+    }
+
+    /// The n-grams as tuples of tokens, and their document frequencies (floats, as the
+    /// self-critical pickles hold them): unigrams first, then bigrams, trigrams, 4-grams.
+    fn entries<'py>(&self, py: Python<'py>)
+                    -> PyResult<(Vec<Bound<'py, PyTuple>>, Vec<f64>)> {
+        let mut tokens: Vec<&str> = vec![""; self.vocab.len() + 1];
+        for (token, id) in self.vocab.tokens() {
+            tokens[id as usize] = token;
+        }
+        let entries = self.frequencies.entries();
+        let mut ngrams = Vec::with_capacity(entries.len());
+        for (g, _) in &entries {
+            ngrams.push(PyTuple::new(py, g.ids().iter().map(|&id| tokens[id as usize]))?);
+        }
+        Ok((ngrams, entries.iter().map(|&(_, df)| df as f64).collect()))
+    }
+}
+
 /// CIDEr-D against a fixed reference corpus: document frequencies and reference vectors
 /// are computed once, then batches of hypotheses are scored fast.
 #[pyclass(frozen, module = "capeval._core")]
@@ -231,14 +327,17 @@ struct CiderDCorpus {
 
 #[pymethods]
 impl CiderDCorpus {
+    /// `document_frequencies`: a table to take the idf from instead of these references.
     #[new]
-    #[pyo3(signature = (image_ids, references, tokenize=true, sigma=SIGMA))]
+    #[pyo3(signature = (image_ids, references, tokenize=true, sigma=SIGMA,
+                        document_frequencies=None))]
     fn new(
         py: Python<'_>,
         image_ids: Vec<i64>,
         references: Vec<Vec<String>>,
         tokenize: bool,
         sigma: f64,
+        document_frequencies: Option<&CiderDocumentFrequencies>,
     ) -> PyResult<Self> {
         if image_ids.len() != references.len() {
             return Err(PyValueError::new_err(
@@ -258,15 +357,25 @@ impl CiderDCorpus {
                 )));
             }
         }
+        let given = document_frequencies.map(|d| (d.vocab.clone(), d.frequencies.clone()));
         let (vocab, scorer) = py.detach(|| {
             let refs: Vec<Vec<String>> = if tokenize {
                 core::tokenize_references(&references)
             } else {
                 references
             };
-            let mut vocab = Vocab::new();
-            let ids = core::intern_references(&mut vocab, &refs);
-            (vocab, CiderD::new(&ids, sigma))
+            match given {
+                // The table's tokens keep their ids, so its n-gram keys stay valid.
+                Some((mut vocab, frequencies)) => {
+                    let ids = core::intern_references(&mut vocab, &refs);
+                    (vocab, CiderD::with_frequencies(&ids, frequencies, sigma))
+                }
+                None => {
+                    let mut vocab = Vocab::new();
+                    let ids = core::intern_references(&mut vocab, &refs);
+                    (vocab, CiderD::new(&ids, sigma))
+                }
+            }
         });
         Ok(CiderDCorpus {
             vocab,
@@ -279,6 +388,14 @@ impl CiderDCorpus {
     /// Number of images in the corpus.
     fn __len__(&self) -> usize {
         self.scorer.num_images()
+    }
+
+    /// The document frequencies the corpus scores with: its own, or the table it was given.
+    fn document_frequencies(&self) -> CiderDocumentFrequencies {
+        CiderDocumentFrequencies {
+            vocab: self.vocab.clone(),
+            frequencies: self.scorer.frequencies().clone(),
+        }
     }
 
     /// CIDEr-D of `hypotheses[i]` against the references of `image_ids[i]`.
@@ -326,6 +443,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(meteor_score, m)?)?;
     m.add_function(wrap_pyfunction!(meteor_corpus_score, m)?)?;
     m.add_class::<CiderDCorpus>()?;
+    m.add_class::<CiderDocumentFrequencies>()?;
+    m.add_function(wrap_pyfunction!(numpy_mean, m)?)?;
     m.add("CIDER_SIGMA", SIGMA)?;
     m.add("METEOR_CACHE_FORMAT", meteor::tables::FORMAT_VERSION)?;
     Ok(())

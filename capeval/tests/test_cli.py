@@ -66,7 +66,9 @@ def test_missing_results_need_allow_missing(tmp_path):
     few = tmp_path / "few.json"
     few.write_text(json.dumps(json.loads(RESULTS.read_text())[:10]))
     out = capeval("score", str(REFS), str(few))
-    assert out.returncode == 2 and "--allow-missing" in out.stderr.decode()
+    err = out.stderr.decode()
+    assert out.returncode == 2 and "or give --allow-missing to score only" in err
+    assert "allow_missing=True" not in err  # the Python spelling is the library's
     out = capeval("score", str(REFS), str(few), "--allow-missing")
     assert out.returncode == 0 and "10 images scored" in out.stdout.decode()
 

@@ -81,3 +81,47 @@ def test_eval_dictionaries_equal_pycocoevalcaps(java_available):
         assert coco_eval.eval[key] == pytest.approx(corpus, abs=1e-12), key
         ours = [coco_eval.imgToEval[i][key] for i in ids]
         assert ours == pytest.approx(per_image, abs=1e-12), key
+
+
+def test_metrics_can_be_chosen_and_meteor_left_out(monkeypatch, tmp_path):
+    """With METEOR's resources missing (an empty CAPEVAL_METEOR_DATA, as without the
+    meteor extra) the other metrics still run, with the values of a full run."""
+    full = COCOEvalCap(str(REFS), str(RESULTS), verbose=False)
+    full.evaluate()
+    monkeypatch.setenv("CAPEVAL_METEOR_DATA", str(tmp_path))
+    chosen = COCOEvalCap(str(REFS), str(RESULTS), verbose=False,
+                         metrics=("Bleu", "ROUGE_L", "CIDEr"))
+    chosen.evaluate()
+    keys = ["Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "ROUGE_L", "CIDEr"]
+    assert list(chosen.eval) == keys
+    assert chosen.eval == {k: full.eval[k] for k in keys}
+    image = chosen.evalImgs[0]["image_id"]
+    assert chosen.imgToEval[image] == {"image_id": image,
+                                       **{k: full.imgToEval[image][k] for k in keys}}
+    with pytest.raises(capeval.MeteorResourcesError):
+        COCOEvalCap(str(REFS), str(RESULTS), verbose=False).evaluate()
+
+
+def test_metric_names_of_either_library_are_accepted():
+    for names in (["cider_d"], ["CIDEr"], ["cider"], "CIDEr"):
+        coco_eval = COCOEvalCap(str(REFS), str(RESULTS), verbose=False, metrics=names)
+        assert coco_eval.metrics == ["cider_d"]
+    both = COCOEvalCap(str(REFS), str(RESULTS), verbose=False, metrics=["rouge-l", "Bleu_4"])
+    assert both.metrics == ["bleu", "rouge_l"]  # report order, whatever order asked
+
+
+@pytest.mark.parametrize(("metrics", "match"), [
+    (["SPICE"], "does not compute SPICE"),
+    (["CIDEr", "WMD"], r"unknown metric 'WMD'; choose from Bleu, METEOR, ROUGE_L, CIDEr"),
+    ([], "metrics is empty"),
+])
+def test_bad_metric_names_are_refused(metrics, match):
+    with pytest.raises(ValueError, match=match):
+        COCOEvalCap(str(REFS), str(RESULTS), verbose=False, metrics=metrics)
+
+
+def test_a_bool_image_id_is_not_taken_for_image_1():
+    coco_eval = COCOEvalCap(str(REFS), str(RESULTS), verbose=False, metrics=["bleu"])
+    coco_eval.params["image_id"] = [coco_eval.params["image_id"][0], True]
+    with pytest.raises(TypeError, match=r"params\['image_id'\]\[1\]: image id True is a bool"):
+        coco_eval.evaluate()

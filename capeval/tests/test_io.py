@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import re
 from pathlib import Path
 
 import pytest
@@ -12,6 +13,7 @@ import pytest
 from capeval.io import (
     CaptionFileError,
     Problem,
+    check_image_id,
     load_references,
     load_results,
     match,
@@ -387,9 +389,12 @@ def test_references_without_results() -> None:
     with pytest.raises(CaptionFileError) as err:
         match(refs, {1: "a cat"}, references_source="refs.json", results_source="res.json")
     problem = check(err, "res.json", "results", "2 of the 3 images in refs.json have no result",
-                    "pass allow_missing=True / --allow-missing to score only the images that "
-                    "have results")
+                    "or pass allow_missing=True to score only the images that have results")
     assert "3, 2" in problem.message
+    assert "--allow-missing" not in str(err.value)  # the command's spelling is the CLI's
+    assert ("or give --allow-missing to score only the images that have results."
+            in err.value.cli_text())
+    assert "allow_missing=True" not in err.value.cli_text()
     assert match(refs, {2: "b", 1: "a"}, allow_missing=True) == [1, 2]
 
 
@@ -530,7 +535,8 @@ def test_real_fakecap1000_matches_in_reference_order() -> None:
     with pytest.raises(CaptionFileError) as err:
         match(refs, results, references_source=str(VAL2014))
     assert "39504 of the 40504 images" in str(err.value)
-    assert "--allow-missing" in str(err.value)
+    assert "allow_missing=True" in str(err.value)
+    assert "--allow-missing" in err.value.cli_text()
     ids = match(refs, results, allow_missing=True)
     assert len(ids) == 1000 and set(ids) == set(results)
     order = {iid: i for i, iid in enumerate(refs)}
@@ -547,3 +553,38 @@ def test_real_full_results_match_every_image() -> None:
     for name in ("results_val2014_heldout_human.json", "results_val2014_mismatched.json"):
         results = load_results(DATA / name)
         assert match(refs4, results) == list(refs4)
+
+
+# --- image ids given in Python (bool is a subclass of int) -----------------------------
+
+
+def test_bool_image_ids_are_refused_in_references_too() -> None:
+    data = {"images": [{"id": True}, {"id": 2}],
+            "annotations": [{"image_id": True, "id": 1, "caption": "a dog"},
+                            {"image_id": 2, "id": 2, "caption": "a cat"}]}
+    with pytest.raises(CaptionFileError) as err:
+        load_references(data)
+    text = str(err.value)
+    assert 'images[0]: "id" is the boolean true, not an integer' in text
+    assert 'annotations[0]: "image_id" is the boolean true, not an integer' in text
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    (True, "image id True is a bool, not an integer (True == 1 in Python"),
+    (False, "image id False is a bool"),
+    ("42", "image id '42' is a str, not an integer"),
+    (42.0, "image id 42.0 is a float, not an integer"),
+    (None, "image id None is None, not an integer"),
+])
+def test_check_image_id_names_where_the_bad_id_is(value: object, message: str) -> None:
+    with pytest.raises(TypeError, match=re.escape(f"image_ids[3]: {message}")) as err:
+        check_image_id(value, "image_ids[3]")
+    assert "\n" not in str(err.value)
+
+
+def test_check_image_id_takes_numpy_integers_but_not_numpy_bools() -> None:
+    numpy = pytest.importorskip("numpy")
+    assert check_image_id(numpy.int64(391895), "x") == 391895
+    assert type(check_image_id(numpy.int64(7), "x")) is int
+    with pytest.raises(TypeError, match=r"is a bool_?, not an integer"):
+        check_image_id(numpy.bool_(True), "x")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -13,6 +14,10 @@ from capeval import Bleu, CiderD, RougeL
 
 # Already-tokenized captions: these tests check the arithmetic, not the tokenizer.
 PRE = {"tokenize": False}
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+FAKECAP_REFS = EXAMPLES / "captions_val2014_fakecap1000_refs.json"
+FAKECAP_RESULTS = EXAMPLES / "results_val2014_fakecap1000.json"
 
 
 def test_bleu_hand_computed():
@@ -170,3 +175,109 @@ def test_image_order_changes_nothing_but_the_last_bits(pairs, rnd):
     for key in a.scores:
         # Means are summed pairwise in image order: equal up to rounding.
         assert a.scores[key] == pytest.approx(b.scores[key], rel=1e-12, abs=1e-15)
+
+
+# --- CIDEr-D document-frequency tables (self-critical training) -------------------------
+
+@pytest.fixture(scope="module")
+def fakecap():
+    return capeval.load_references(FAKECAP_REFS), capeval.load_results(FAKECAP_RESULTS)
+
+
+def _samples(refs, results):
+    """Hypotheses as a training batch has them: results, references, and shuffles."""
+    ids = list(refs)
+    hyps = [results[i] for i in ids] + [refs[i][0] for i in ids]
+    hyps += [" ".join(reversed(results[i].split())) for i in ids]
+    return ids * 3, hyps
+
+
+def test_rewards_from_a_saved_table_equal_those_of_its_corpus(fakecap, tmp_path):
+    refs, results = fakecap
+    corpus = CiderD(refs)
+    path = tmp_path / "train-df.p"
+    corpus.save_document_frequencies(path)
+    ids, hyps = _samples(refs, results)
+    want = corpus.score_batch(ids, hyps)
+    for loaded in (CiderD.from_document_frequencies(path, refs), CiderD(refs, df=str(path)),
+                   CiderD(refs, df=capeval.load_document_frequencies(path))):
+        assert loaded.score_batch(ids, hyps) == want  # identical floats
+    assert len(set(want)) > 1000 and max(want) > 1.0
+
+
+def test_a_table_scores_any_references_with_its_own_idf(fakecap, tmp_path):
+    """`score` / `compute_score` with a table: the references of a batch, the idf of the
+    table (here that of the whole corpus), so a batch of some images gets the rewards
+    of the prepared corpus, whatever the batch holds."""
+    refs, results = fakecap
+    corpus = CiderD(refs)
+    table = CiderD(df=corpus.document_frequencies)
+    batch = list(refs)[100:164]
+    got = table.score([refs[i] for i in batch], [results[i] for i in batch])
+    assert got.per_image["CIDEr"] == corpus.score_batch(batch, [results[i] for i in batch])
+    assert got.corpus["CIDEr"] == pytest.approx(sum(got.per_image["CIDEr"]) / 64, abs=1e-12)
+    assert "df-table-1000docs" in table.signature
+    # Without the table the same batch gets the batch's own document frequencies.
+    alone = CiderD().score([refs[i] for i in batch], [results[i] for i in batch])
+    assert alone.per_image["CIDEr"] != got.per_image["CIDEr"]
+
+
+def test_saved_table_layout_is_self_critical_trainings(fakecap, tmp_path):
+    import collections
+    import pickle
+
+    refs, _ = fakecap
+    path = tmp_path / "df.p"
+    CiderD(refs).save_document_frequencies(path)
+    with path.open("rb") as f:
+        table = pickle.load(f)
+    assert set(table) == {"document_frequency", "ref_len"} and table["ref_len"] == 1000
+    frequencies = table["document_frequency"]
+    assert type(frequencies) is collections.defaultdict and frequencies.default_factory is float
+    assert frequencies[("a",)] == max(frequencies.values()) <= 1000
+    assert all(type(k) is tuple and 1 <= len(k) <= 4 and type(v) is float
+               for k, v in list(frequencies.items())[::1000])
+    assert frequencies[("never", "seen")] == 0.0  # unseen n-grams read 0, as that code does
+
+
+def test_a_references_file_path_is_accepted(fakecap):
+    refs, results = fakecap
+    ids = list(refs)[:20]
+    hyps = [results[i] for i in ids]
+    assert CiderD(str(FAKECAP_REFS)).score_batch(ids, hyps) == CiderD(refs).score_batch(ids, hyps)
+    assert CiderD(FAKECAP_REFS).score_batch(ids, hyps) == CiderD(refs).score_batch(ids, hyps)
+
+
+@pytest.mark.parametrize(("call", "error", "match"), [
+    (lambda: CiderD({1: "a man riding"}), TypeError,
+     r"references\[1\] is a str, not a list of reference captions\. Fix: wrap it in a list"),
+    (lambda: CiderD({True: ["a man riding"]}), TypeError,
+     r"references: image id True is a bool, not an integer"),
+    (lambda: CiderD({1: ["a dog"], 2: []}), ValueError, r"references\[2\] has no reference"),
+    (lambda: CiderD({1: ["a dog", None]}), TypeError, r"references\[1\]\[1\] is None"),
+    (lambda: CiderD("no/such/captions.json"), capeval.CaptionFileError, "file not found"),
+    (lambda: CiderD({1: ["a dog"], 2: ["a cat"]}).score_batch([1], "a man riding a bike"),
+     TypeError, r"hypotheses is a str, not a list of captions"),
+    (lambda: CiderD({1: ["a dog"], 2: ["a cat"]}).score_batch([True], ["a dog"]), TypeError,
+     r"image_ids\[0\]: image id True is a bool"),
+    (lambda: CiderD({1: ["a dog"], 2: ["a cat"]}).score_batch(1, ["a dog"]), TypeError,
+     r"image_ids is an int, not a list of image ids"),
+    (lambda: CiderD({1: ["a dog"], 2: ["a cat"]}).score_batch([1], [b"a dog"]), TypeError,
+     r"hypotheses\[0\] is a bytes, not a str caption"),
+    (lambda: CiderD(df="no/such/table.p"), FileNotFoundError, "capeval cider-df"),
+    (lambda: CiderD(df={"document_frequency": {("a",): 1}}), ValueError, "no 'ref_len'"),
+    (lambda: CiderD(df={"document_frequency": {("a",): 1.5}, "ref_len": 3}), ValueError,
+     r"document frequency of \('a',\) is 1\.5, not a whole number"),
+    (lambda: CiderD(df={"document_frequency": {"a": 1}, "ref_len": 3}), TypeError,
+     r"the n-gram key 'a' is not a tuple of tokens"),
+    (lambda: CiderD(df={"document_frequency": {tuple("abcde"): 1}, "ref_len": 3}), ValueError,
+     r"has 5 tokens: CIDEr-D counts n-grams of 1 to 4"),
+    (lambda: CiderD(df={"document_frequency": {("a",): 1}, "ref_len": 0}), ValueError,
+     "number of documents must be a positive number"),
+    (lambda: CiderD().save_document_frequencies("x.p"), RuntimeError, "build CiderD"),
+])
+def test_cider_d_misuse_gets_a_one_line_error(call, error, match):
+    with pytest.raises(error, match=match) as raised:
+        call()
+    if error is not capeval.CaptionFileError:  # that one lists its problems line by line
+        assert "\n" not in str(raised.value)

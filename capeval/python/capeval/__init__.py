@@ -12,13 +12,25 @@ from capeval import _core
 from capeval.evaluation import Report, __version__, evaluate
 from capeval.io import CaptionFileError, Problem, load_references, load_results
 from capeval.meteor_resources import MeteorResourcesError
-from capeval.metrics import Bleu, BleuStatistics, CiderD, Meteor, Metric, RougeL, Score
+from capeval.metrics import (
+    Bleu,
+    BleuStatistics,
+    CiderD,
+    DocumentFrequencies,
+    Meteor,
+    Metric,
+    RougeL,
+    Score,
+    load_document_frequencies,
+    save_document_frequencies,
+)
 
 __all__ = [
     "Bleu",
     "BleuStatistics",
     "CaptionFileError",
     "CiderD",
+    "DocumentFrequencies",
     "Meteor",
     "MeteorResourcesError",
     "Metric",
@@ -28,8 +40,10 @@ __all__ = [
     "Score",
     "__version__",
     "evaluate",
+    "load_document_frequencies",
     "load_references",
     "load_results",
+    "save_document_frequencies",
     "tokenize",
 ]
 

@@ -49,6 +49,21 @@ def evaluate(
     """Scores of hypotheses[i] against references[i]; metrics from bleu, meteor (with
     `meteor`), rouge_l, cider_d."""
 
+def numpy_mean(values: list[float]) -> float:
+    """`numpy.mean` of the values (pairwise summation), as the official corpus means."""
+
+class CiderDocumentFrequencies:
+    """Document frequencies of CIDEr-D n-grams over `num_documents` documents (images)."""
+
+    def __init__(self, ngrams: list[tuple[str, ...]], counts: list[float],
+                 num_documents: float) -> None:
+        """`ngrams[k]` (1 to 4 tokens) is in `counts[k]` (a whole number) of the documents."""
+    @property
+    def num_documents(self) -> float: ...
+    def __len__(self) -> int: ...
+    def entries(self) -> tuple[list[tuple[str, ...]], list[float]]:
+        """The n-grams and their counts: unigrams first, then bigrams, trigrams, 4-grams."""
+
 class CiderDCorpus:
     def __init__(
         self,
@@ -56,6 +71,10 @@ class CiderDCorpus:
         references: list[list[str]],
         tokenize: bool = True,
         sigma: float = 6.0,
-    ) -> None: ...
+        document_frequencies: CiderDocumentFrequencies | None = None,
+    ) -> None:
+        """With `document_frequencies` the idf comes from that table, not these references."""
     def __len__(self) -> int: ...
+    def document_frequencies(self) -> CiderDocumentFrequencies:
+        """The frequencies the corpus scores with: its own, or the table it was given."""
     def score(self, image_ids: list[int], hypotheses: list[str]) -> list[float]: ...

@@ -18,7 +18,7 @@ from capeval import _core
 from capeval.evaluation import DISPLAY_NAMES, Report, __version__, evaluate, per_image_records
 from capeval.io import CaptionFileError
 from capeval.meteor_resources import ENV_DATA, MeteorResourcesError
-from capeval.metrics import METRICS
+from capeval.metrics import METRICS, save_document_frequencies
 
 EXIT_OK, EXIT_SCORING_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -44,6 +44,21 @@ from --meteor-data, else $CAPEVAL_METEOR_DATA, else an installed pycocoevalcap
 directory ($CAPEVAL_CACHE_DIR overrides it), which takes a few seconds once.
 
 exit codes: 0 scored, 1 scoring failed, 2 bad input"""
+
+
+CIDER_DF_EPILOG = """\
+layout of OUT (a pickle, protocol 5; the numbers are those of captions_val2014.json):
+  {"document_frequency": defaultdict(float, {("a",): 40447.0, ("a", "man"): 8321.0, ...}),
+   "ref_len": 40504}
+document_frequency maps every 1- to 4-gram of the references (a tuple of tokens) to the
+number of images whose references contain it; ref_len is the number of images (the
+log is taken when scoring). Captions go through the official PTB tokenizer first, as
+when scoring. Load it with capeval.CiderD(train_refs, df="OUT"),
+capeval.compat.CiderD(df="OUT"), or self-critical training code's CiderD(df="OUT");
+its hypotheses must be tokenized alike (its own prepro tables use other tokens).
+
+example:
+  capeval cider-df captions_train2014.json coco-train-df.p"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,6 +101,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tok.set_defaults(run=_tokenize)
 
+    cider_df = verbs.add_parser(
+        "cider-df", help="write CIDEr-D document frequencies (for self-critical training)",
+        description="Count the CIDEr-D document frequencies of the reference captions of "
+        "REFS and write them to OUT as a pickle in the layout self-critical training code "
+        "loads.", epilog=CIDER_DF_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    cider_df.add_argument("references", type=Path, metavar="REFS",
+                          help="COCO caption annotation file (JSON), e.g. the training split")
+    cider_df.add_argument("out", type=Path, metavar="OUT", help="pickle file to write")
+    cider_df.add_argument("--no-tokenize", dest="tokenize", action="store_false",
+                          help="captions are already tokenized: skip the PTB tokenizer")
+    cider_df.set_defaults(run=_cider_df)
+
     from capeval import server_cli  # serve, worker, submit, admin: imports on use
 
     server_cli.add_verbs(verbs)
@@ -94,7 +122,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return args.run(args)
+    try:
+        return args.run(args)
+    except ModuleNotFoundError as error:  # a verb run without its extra installed
+        from capeval.server_cli import missing_extra_message
+
+        if (message := missing_extra_message(args.command, error)) is None:
+            raise
+        print(message, file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 def _score(args: argparse.Namespace) -> int:
@@ -104,7 +140,10 @@ def _score(args: argparse.Namespace) -> int:
         report = evaluate(args.references, args.results, metrics,
                           allow_missing=args.allow_missing, tokenize=args.tokenize,
                           meteor_data=args.meteor_data)
-    except (CaptionFileError, MeteorResourcesError) as error:
+    except CaptionFileError as error:
+        print(f"capeval: error: {error.cli_text()}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MeteorResourcesError as error:
         print(f"capeval: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ValueError as error:  # unknown metric names and the like
@@ -152,6 +191,30 @@ def _write_per_image(report: Report, path: Path) -> None:
                 writer.writerow([r["image_id"], *(repr(r[k]) for k in keys)])
     else:
         path.write_text(json.dumps(records, indent=1), encoding="utf-8")
+
+
+def _cider_df(args: argparse.Namespace) -> int:
+    from capeval.io import load_references
+    from capeval.metrics import CiderD
+
+    try:
+        references = load_references(args.references)
+    except CaptionFileError as error:
+        print(f"capeval: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    captions = sum(len(r) for r in references.values())
+    print(f"capeval: counting the n-grams of {len(references)} images ({captions} "
+          "captions)...", file=sys.stderr)
+    table = CiderD(references, tokenize=args.tokenize).document_frequencies
+    try:
+        save_document_frequencies(table, args.out)
+    except OSError as error:
+        print(f"capeval: error: cannot write {args.out}: {error.strerror}. "
+              "Fix: choose a writable path.", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"capeval: wrote {len(table)} n-grams over {len(references)} images to {args.out}",
+          file=sys.stderr)
+    return EXIT_OK
 
 
 def _tokenize(args: argparse.Namespace) -> int:

@@ -36,6 +36,7 @@ __all__ = [
     "Problem",
     "References",
     "Results",
+    "check_image_id",
     "load_references",
     "load_results",
     "match",
@@ -52,9 +53,9 @@ MAX_LISTED_PROBLEMS = 20
 #: How many image ids a summary message lists before "...".
 _MAX_IDS = 10
 
-_ALLOW_MISSING_FIX = (
-    "pass allow_missing=True / --allow-missing to score only the images that have results"
-)
+# The one fix that names an option: the library's keyword, and the command's flag.
+_ALLOW_MISSING_FIX = "pass allow_missing=True to score only the images that have results"
+_ALLOW_MISSING_CLI_FIX = "give --allow-missing to score only the images that have results"
 
 
 @dataclass(frozen=True)
@@ -65,15 +66,25 @@ class Problem:
         item: what is wrong, e.g. ``"annotations[17]"``, ``"results[3] (image_id 42)"``,
             ``"images"`` or ``"(file)"``.
         message: what is wrong with it.
-        fix: how to fix it.
+        fix: how to fix it, in the terms of the Python API.
+        cli_fix: the same fix in the terms of the ``capeval`` command, where they differ
+            (it names a command-line option instead of a keyword argument); else empty.
     """
 
     item: str
     message: str
     fix: str
+    cli_fix: str = ""
 
     def __str__(self) -> str:
-        fix = self.fix if self.fix.endswith(("?", "!", ".")) else self.fix + "."
+        return self._text(self.fix)
+
+    def cli_text(self) -> str:
+        """``str(problem)`` as the ``capeval`` command says it."""
+        return self._text(self.cli_fix or self.fix)
+
+    def _text(self, fix: str) -> str:
+        fix = fix if fix.endswith(("?", "!", ".")) else fix + "."
         return f"{self.item}: {self.message.rstrip('.')}. Fix: {fix}"
 
 
@@ -95,9 +106,17 @@ class CaptionFileError(ValueError):
         self.problems: list[Problem] = list(problems)
 
     def __str__(self) -> str:
+        return self._text(Problem.__str__)
+
+    def cli_text(self) -> str:
+        """``str(error)`` as the ``capeval`` command says it (its options, not keywords)."""
+        return self._text(Problem.cli_text)
+
+    def _text(self, problem_text) -> str:
         n = len(self.problems)
         lines = [f"{n} problem{'' if n == 1 else 's'} in {self.source}:"]
-        lines += [f"  {self.source}: {p}" for p in self.problems[:MAX_LISTED_PROBLEMS]]
+        lines += [f"  {self.source}: {problem_text(p)}"
+                  for p in self.problems[:MAX_LISTED_PROBLEMS]]
         if n > MAX_LISTED_PROBLEMS:
             lines.append(f"  ... and {n - MAX_LISTED_PROBLEMS} more")
         return "\n".join(lines)
@@ -298,6 +317,29 @@ def _as_int(value: Any) -> int | None:
         return operator.index(value)
     except TypeError:
         return None
+
+
+def check_image_id(value: Any, where: str) -> int:
+    """`value` as an integer image id (ints and numpy-style integers), else a one-line
+    TypeError saying `where` it was found. Bools are refused: `True == 1` in Python, so a
+    stray `True` would silently stand for image 1."""
+    iid = _as_int(value)
+    if iid is None:
+        if isinstance(value, bool):
+            raise TypeError(f"{where}: image id {value!r} is a bool, not an integer (True == 1 "
+                            "in Python, so it would silently stand for image 1). Fix: give "
+                            "the image's integer id")
+        raise TypeError(f"{where}: image id {value!r} is {kind_of(value)}, not an integer. "
+                        "Fix: give the image's integer id, e.g. 42")
+    return iid
+
+
+def kind_of(value: Any) -> str:
+    """`value`'s type with its article: "a str", "an int", "None"."""
+    if value is None:
+        return "None"
+    name = type(value).__name__
+    return f"{'an' if name[0] in 'aeiouAEIOU' else 'a'} {name}"
 
 
 _ID_ALIASES = ("imageid", "imageId", "img_id", "imgId", "image", "id")
@@ -673,7 +715,8 @@ def match(
             f"{n} of the {len(references)} images in {references_source} "
             f"{'has' if n == 1 else 'have'} no result: image id{'' if n == 1 else 's'} "
             f"{_ids_text(missing)}",
-            f"add a result for {'it' if n == 1 else 'each'}, or {_ALLOW_MISSING_FIX}"))
+            f"add a result for {'it' if n == 1 else 'each'}, or {_ALLOW_MISSING_FIX}",
+            f"add a result for {'it' if n == 1 else 'each'}, or {_ALLOW_MISSING_CLI_FIX}"))
 
     if problems:
         raise CaptionFileError(results_source, problems)

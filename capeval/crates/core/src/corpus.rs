@@ -17,6 +17,13 @@ pub const MAX_N: usize = 4;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
 pub struct NGram([u32; MAX_N]);
 
+impl NGram {
+    /// The token ids of the n-gram (its order many).
+    pub fn ids(&self) -> &[u32] {
+        &self.0[..order(*self)]
+    }
+}
+
 impl std::hash::Hash for NGram {
     #[inline]
     fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
@@ -168,6 +175,11 @@ impl Vocab {
             .collect()
     }
 
+    /// Every token with its id, in no particular order.
+    pub fn tokens(&self) -> impl Iterator<Item = (&str, u32)> {
+        self.ids.iter().map(|(t, &id)| (&**t, id))
+    }
+
     /// Ids of a caption's `str.split()` tokens, interning new ones.
     pub fn intern_caption(&mut self, caption: &str) -> Vec<u32> {
         let mut ids = Vec::with_capacity(caption.len() / 4 + 1);
@@ -178,18 +190,14 @@ impl Vocab {
     /// Ids of a caption's tokens without changing the vocabulary: a token it lacks gets an
     /// id above every vocabulary id, the same one for each repetition within the caption.
     pub fn lookup_caption(&self, caption: &str) -> Vec<u32> {
-        let mut unknown: Vec<&str> = Vec::new();
+        // A map, not a list: a hostile caption can hold a million unknown tokens.
+        let mut unknown: FxHashMap<&str, u32> = FxHashMap::default();
+        let first_unknown = self.ids.len() as u32 + 1;
         split_python(caption)
-            .map(|t| match self.get(t) {
-                Some(id) => id,
-                None => {
-                    let slot = unknown.iter().position(|u| *u == t).unwrap_or_else(|| {
-                        unknown.push(t);
-                        unknown.len() - 1
-                    });
-                    (self.ids.len() + 1 + slot) as u32
-                }
-            })
+            .map(|t| self.get(t).unwrap_or_else(|| {
+                let next = first_unknown + unknown.len() as u32;
+                *unknown.entry(t).or_insert(next)
+            }))
             .collect()
     }
 }
