@@ -86,3 +86,35 @@ def test_a_bad_file_shows_every_problem_on_the_form(browser, sessions, database_
         page.goto(f"{url}/submissions")
         assert page.locator(".empty").count() == 1  # nothing was stored
         page.close()
+
+
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+def test_the_api_docs_render_from_the_servers_own_assets(browser, database_url, artifacts):
+    # This machine is offline: docs that load Swagger UI or ReDoc from a CDN stay blank
+    # here, and the waits below time out. Online, the list of requests still tells.
+    with running_server(database_url) as url:
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        page.set_default_timeout(20_000)
+        code = []  # every script, style sheet and API call the two pages make
+        page.on("request", lambda request: code.append(request.url) if request.resource_type
+                in ("script", "stylesheet", "fetch", "xhr") else None)
+
+        page.goto(f"{url}/api/docs")  # Swagger UI
+        health = page.locator(".opblock", has_text="/api/health")
+        health.wait_for()
+        assert page.locator(".info .title").inner_text().startswith("capeval evaluation server")
+        assert "Health" in health.locator(".opblock-summary").inner_text()
+        assert page.locator(".opblock").count() >= 10
+        page.screenshot(path=str(artifacts / "api-docs.png"))
+
+        page.goto(f"{url}/api/redoc")  # ReDoc: its menu, then the operation it shows
+        page.locator("[role=menuitem]", has_text="Health").first.wait_for()
+        assert page.locator("h1").first.inner_text().startswith("capeval evaluation server")
+        assert page.get_by_text("200 when the database answers").count() >= 1
+        page.close()
+    assert f"{url}/api/openapi.json" in code
+    assert any(u.endswith("/swagger-ui-bundle.js") for u in code)
+    assert any(u.endswith("/redoc.standalone.js") for u in code)
+    # Nothing from elsewhere (blob: URLs are ReDoc's own worker, made in the page; its
+    # "API docs by Redocly" logo is an image from its CDN, missing offline, not code).
+    assert [u for u in code if u.startswith("http") and not u.startswith(f"{url}/")] == []

@@ -159,6 +159,18 @@ def test_the_demo_challenge_scores_its_sample_submissions_like_the_official_demo
     assert val["scores"][0]["corpus"]["Bleu_4"] == pytest.approx(0.1908290437674253, abs=1e-12)
     assert val["scores"][0]["corpus"]["CIDEr"] == pytest.approx(0.5997905185184199, abs=1e-12)
     assert heldout["split"] == "heldout" and heldout["scores"][0]["per_image_url"] is None
+    # Its description names every metric it scores (it once said METEOR was left out).
+    from sqlalchemy import select
+
+    from capeval.evaluation import DISPLAY_NAMES
+    from capeval.server.models import Challenge
+
+    with sessions() as session:
+        description = session.scalar(select(Challenge.description))
+    scored = {DISPLAY_NAMES[key] for key in val["scores"][0]["corpus"]}
+    assert "METEOR" in scored
+    for name in scored:
+        assert name in description or (name.startswith("BLEU-") and "BLEU-1..4" in description)
 
 
 def test_serve_help_names_the_settings(capsys):

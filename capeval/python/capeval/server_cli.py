@@ -1,7 +1,8 @@
 """The server's verbs of the `capeval` command: serve, worker, admin, submit.
 
 Kept apart from `cli.py` so that `capeval score` needs none of the server's
-dependencies; each verb imports what it needs when it runs.
+dependencies; each verb imports what it needs when it runs, and a dependency missing
+there is reported as the extra to install (`missing_extra_message`).
 """
 
 from __future__ import annotations
@@ -15,17 +16,24 @@ from capeval.server import campaign_commands
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
+#: The extra that brings what each verb imports (`capeval[postgres]` includes the server).
+VERB_EXTRAS = {"serve": "server", "admin": "server", "worker": "postgres", "submit": "client"}
+#: Modules only the PostgreSQL back-end imports, whichever verb it is.
+POSTGRES_ONLY = {"psycopg", "psycopg_binary", "psycopg_c", "psycopg_pool", "procrastinate"}
+
 SERVE_EPILOG = """\
 examples:
   capeval serve                                  # SQLite file ./capeval-server.db, demo challenge
   capeval serve --port 9000 --no-demo
   CAPEVAL_DATABASE_URL=postgresql+psycopg://capeval@db/capeval capeval serve --host 0.0.0.0
-      (then start scoring workers anywhere: capeval worker)
+      (then start scoring workers anywhere: capeval worker; PostgreSQL needs the
+      postgres extra: pip install 'capeval[postgres]')
 
 settings: CAPEVAL_DATABASE_URL, CAPEVAL_QUEUE (auto | in-process | procrastinate),
-CAPEVAL_MAX_UPLOAD_BYTES, CAPEVAL_LOG_FORMAT (json | text), CAPEVAL_LOG_LEVEL,
-CAPEVAL_SECURE_COOKIES, or the same names in a TOML file (--settings or
-CAPEVAL_SETTINGS_FILE)."""
+CAPEVAL_MAX_UPLOAD_BYTES, CAPEVAL_MAX_CAPTION_CHARS (2000), CAPEVAL_SCORING_MEMORY_BYTES
+(8 GiB a job), CAPEVAL_SCORING_TIMEOUT_SECONDS (3600), CAPEVAL_SCORING_MAX_ATTEMPTS (3),
+CAPEVAL_LOG_FORMAT (json | text), CAPEVAL_LOG_LEVEL, CAPEVAL_SECURE_COOKIES, or the same
+names in a TOML file (--settings or CAPEVAL_SETTINGS_FILE)."""
 
 ADMIN_EPILOG = """\
 examples:
@@ -163,6 +171,18 @@ def _limit(text: str) -> int | None:
     return value
 
 
+def missing_extra_message(verb: str, error: ModuleNotFoundError) -> str | None:
+    """The one line to print when `verb` failed to import a dependency that an extra
+    brings, or None when the missing module is no extra's (ours, or Python's own)."""
+    module = (error.name or "").partition(".")[0]
+    if (verb not in VERB_EXTRAS or not module or module == "capeval"
+            or module in sys.stdlib_module_names):
+        return None
+    extra = "postgres" if module in POSTGRES_ONLY else VERB_EXTRAS[verb]
+    return (f"capeval {verb}: needs the {extra} extra ({module} is not installed); "
+            f"pip install 'capeval[{extra}]'")
+
+
 def _settings(args: argparse.Namespace, **overrides):
     from pydantic import ValidationError
 
@@ -171,7 +191,7 @@ def _settings(args: argparse.Namespace, **overrides):
     if args.database_url:
         overrides["database_url"] = args.database_url
     try:
-        return load_settings(args.settings, **overrides)
+        settings = load_settings(args.settings, **overrides)
     except FileNotFoundError as error:
         raise SystemExit(_error(str(error))) from None
     except ValidationError as error:
@@ -179,6 +199,11 @@ def _settings(args: argparse.Namespace, **overrides):
                              for e in error.errors())
         source = args.settings or "the CAPEVAL_* environment variables"
         raise SystemExit(_error(f"bad settings in {source}: {problems}")) from None
+    if settings.backend == "postgresql" or settings.queue_kind == "procrastinate":
+        from capeval.server.core.db import require_postgres_modules
+
+        require_postgres_modules()  # before anything half-starts without them
+    return settings
 
 
 def _error(message: str) -> int:
@@ -237,6 +262,7 @@ def _worker(args: argparse.Namespace) -> int:
 
     from capeval.server.core.logs import configure_logging
     from capeval.server.queues import ProcrastinateQueue
+    from capeval.server.services.scoring import ScoringLimits
 
     settings = _settings(args)
     if settings.backend != "postgresql":
@@ -246,7 +272,7 @@ def _worker(args: argparse.Namespace) -> int:
         return _error(problem)
     configure_logging(settings.log_format, settings.log_level)
     logging.getLogger("capeval").info("scoring worker started")
-    jobs = ProcrastinateQueue(settings.database_url)
+    jobs = ProcrastinateQueue(settings.database_url, ScoringLimits.from_settings(settings))
     jobs.ensure_schema()
     jobs.run_worker(wait=not args.until_empty, concurrency=args.concurrency,
                     stalled_after=args.stalled_after)
@@ -254,6 +280,8 @@ def _worker(args: argparse.Namespace) -> int:
 
 
 def _submit(args: argparse.Namespace) -> int:
+    import httpx  # noqa: F401  (capeval[client]: imported here so a missing one is named)
+
     from capeval.client import Client, ServerError
 
     if not args.token:

@@ -5,7 +5,8 @@
 At start-up it migrates the database (unless told not to), starts the scoring queue
 (in-process for SQLite, procrastinate for PostgreSQL) and re-enqueues what a previous
 run left unscored. The JSON API lives under /api (OpenAPI at /api/openapi.json, docs at
-/api/docs); the web pages everywhere else.
+/api/docs and /api/redoc, their scripts served from /api/docs/assets so that they work
+offline); the web pages everywhere else.
 """
 
 from __future__ import annotations
@@ -21,32 +22,42 @@ from fastapi import APIRouter, FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
+from fastapi_offline import FastAPIOffline
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from capeval.evaluation import __version__
 from capeval.server.api.routes import admin, challenges, health, submissions
 from capeval.server.core.config import Settings, load_settings
-from capeval.server.core.db import make_engine, migrate, session_factory
+from capeval.server.core.db import (
+    make_engine,
+    migrate,
+    require_postgres_modules,
+    session_factory,
+)
 from capeval.server.core.logs import configure_logging
 from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
-from capeval.server.services.scoring import check_meteor_resources
+from capeval.server.services.scoring import ScoringLimits, check_meteor_resources
 from capeval.server.services.submissions import SubmissionRefused
 from capeval.server.web import annotate, pages
 
 log = logging.getLogger("capeval.server")
 HERE = Path(__file__).resolve().parent
+DOCS_ASSETS = "/api/docs/assets"  # Swagger UI's and ReDoc's scripts, styles and icon
 
 
 def make_queue(settings: Settings, sessions) -> ScoringQueue:
+    limits = ScoringLimits.from_settings(settings)
     if settings.queue_kind == "in-process":
-        return InProcessQueue(sessions)
-    jobs = ProcrastinateQueue(settings.database_url)
+        return InProcessQueue(sessions, limits=limits)
+    jobs = ProcrastinateQueue(settings.database_url, limits)
     jobs.ensure_schema()
     return jobs
 
 
 def create_app(settings: Settings | None = None, *, configure_logs: bool = True) -> FastAPI:
     settings = settings or load_settings()
+    if settings.backend == "postgresql" or settings.queue_kind == "procrastinate":
+        require_postgres_modules()
     if configure_logs:
         configure_logging(settings.log_format, settings.log_level)
 
@@ -73,12 +84,16 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
             app.state.queue.close()
             engine.dispose()
 
-    app = FastAPI(title="capeval evaluation server", version=__version__,
-                  description="Submit COCO caption results, get them scored with BLEU, "
-                              "METEOR, ROUGE-L and CIDEr-D against private references, "
-                              "publish them on leaderboards.",
-                  openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None,
-                  lifespan=lifespan)
+    # FastAPIOffline is FastAPI with Swagger UI and ReDoc pages whose scripts and styles
+    # come from its own package, not a CDN: the docs work on an air-gapped machine.
+    app = FastAPIOffline(title="capeval evaluation server", version=__version__,
+                         description="Submit COCO caption results, get them scored with "
+                                     "BLEU, METEOR, ROUGE-L and CIDEr-D against private "
+                                     "references, publish them on leaderboards.",
+                         openapi_url="/api/openapi.json", docs_url="/api/docs",
+                         redoc_url="/api/redoc", static_url=DOCS_ASSETS,
+                         swagger_ui_oauth2_redirect_url="/api/docs/oauth2-redirect",
+                         lifespan=lifespan)
     app.state.settings = settings
 
     api = APIRouter(prefix="/api")

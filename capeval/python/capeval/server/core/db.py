@@ -3,10 +3,13 @@
 SQLite (a file, the embedded default) and PostgreSQL (by URL) are both first-class. The
 schema is only ever created by the Alembic migrations (`migrate`), never by
 `create_all`, so a database made here is the same as one upgraded from any release.
+PostgreSQL's driver and task queue come with the `capeval[postgres]` extra and are only
+imported for a PostgreSQL URL: a SQLite server never needs them.
 """
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 from alembic import command
@@ -15,6 +18,17 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
 MIGRATIONS = Path(__file__).resolve().parents[1] / "alembic"
+#: What the PostgreSQL back-end imports beyond the server extra (its driver, its queue).
+POSTGRES_MODULES = ("psycopg", "procrastinate")
+
+
+def require_postgres_modules() -> None:
+    """Raise ModuleNotFoundError naming `capeval[postgres]` unless PostgreSQL's driver and
+    queue are installed: better at start-up than as a traceback from deep inside."""
+    for name in POSTGRES_MODULES:
+        if importlib.util.find_spec(name) is None:
+            raise ModuleNotFoundError(f"the PostgreSQL back-end needs {name}, which is not "
+                                      f"installed: pip install 'capeval[postgres]'", name=name)
 
 
 def make_engine(url: str, **kwargs) -> Engine:

@@ -48,7 +48,7 @@ def create_demo(sessions: sessionmaker[Session], samples_dir: Path) -> Demo | No
             session, SLUG, "COCO Captions (demo)",
             "Caption 1,000 COCO val2014 images (public split: per-image scores returned) "
             "and 1,000 held-out ones (private split: corpus scores only). Scored with "
-            "BLEU-1..4, ROUGE-L and CIDEr-D as the official COCO server does.")
+            "BLEU-1..4, METEOR, ROUGE-L and CIDEr-D as the official COCO server does.")
         val = admin.add_split(session, challenge, "val2014", public=True,
                               daily_limit=None, total_limit=None)
         heldout = admin.add_split(session, challenge, "heldout", public=False,
