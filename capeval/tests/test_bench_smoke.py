@@ -38,3 +38,15 @@ def test_meteor_bench_quick_runs_and_agrees(coco_data_dir, java_available, meteo
                      text), text
     assert float(re.search(r"difference (\S+)", text).group(1)) <= 1e-12
     assert float(re.search(r"largest per-image difference: (\S+)", text).group(1)) <= 1e-12
+
+
+@pytest.mark.slow
+def test_long_caption_meteor_bench_runs_and_agrees_with_the_jar(coco_data_dir, java_available,
+                                                                meteor):
+    bench = BENCH.parent / "bench_meteor_long.py"
+    out = subprocess.run([sys.executable, str(bench), "--lengths", "1000", "10000",
+                          "--text", "real", "--jar-timeout", "300"], capture_output=True,
+                         text=True, check=True)
+    rows = re.findall(r"^\| (1,000|10,000) \| .* \| (\S+) \|$", out.stdout, re.MULTILINE)
+    assert rows == [("1,000", "identical"), ("10,000", "identical")], out.stdout
+    assert re.search(r"1,000 -> 10,000 characters: [\d.]+x for 10x the length", out.stdout)
