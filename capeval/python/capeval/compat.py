@@ -215,23 +215,9 @@ def _pairs(gts: Any, res: Any) -> tuple[list[list[str]], list[str]]:
                          f"(first: {only_res[:3]})")
     if not gts:
         raise ValueError("gts and res are empty: there is nothing to score")
-    references = [_references_of(f"gts[{k!r}]", gts[k]) for k in gts]
+    references = [_metrics.checked_reference_list(f"gts[{k!r}]", gts[k]) for k in gts]
     hypotheses = [_hypothesis_of(f"res[{k!r}]", res[k]) for k in gts]
     return references, hypotheses
-
-
-def _references_of(where: str, refs: Any) -> list[str]:
-    if isinstance(refs, str):
-        raise TypeError(f"{where} is a str, not a list of reference captions. Fix: wrap it in "
-                        f"a list: [{refs[:30]!r}]")
-    if not isinstance(refs, Sequence):
-        raise TypeError(f"{where} is {io.kind_of(refs)}, not a list of reference captions")
-    if not refs:
-        raise ValueError(f"{where} has no reference captions")
-    for j, r in enumerate(refs):
-        if not isinstance(r, str):
-            raise TypeError(f"{where}[{j}] is {io.kind_of(r)}, not a str caption")
-    return list(refs)
 
 
 def _hypothesis_of(where: str, hyp: Any) -> str:
@@ -403,7 +389,7 @@ class CiderD:
             image = entry["image_id"]
             if image not in gts:
                 raise KeyError(f"res[{k}]: image_id {image!r} is not in gts")
-            references.append(_references_of(f"gts[{image!r}]", gts[image]))
+            references.append(_metrics.checked_reference_list(f"gts[{image!r}]", gts[image]))
             hypotheses.append(_hypothesis_of(f"res[{k}]['caption']", entry["caption"]))
         if not hypotheses:
             raise ValueError("res is empty: there is nothing to score")

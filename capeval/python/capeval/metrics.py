@@ -319,21 +319,25 @@ def _reference_lists(references: Any) -> tuple[list[int], list[list[str]]]:
             lists.append(captions)
             continue
         ids.append(io.check_image_id(key, "references"))
-        if isinstance(captions, str):
-            raise TypeError(f"references[{key!r}] is a str, not a list of reference captions. "
-                            f"Fix: wrap it in a list: {{{key!r}: [{_short(captions)!r}]}}")
-        if not isinstance(captions, Sequence):
-            raise TypeError(f"references[{key!r}] is {io.kind_of(captions)}, not a list of "
-                            "reference captions")
-        for j, caption in enumerate(captions):
-            if not isinstance(caption, str):
-                raise TypeError(f"references[{key!r}][{j}] is {io.kind_of(caption)}, not a str "
-                                "caption")
-        if not captions:
-            raise ValueError(f"references[{key!r}] has no reference captions. Fix: give it "
-                             "at least one, or leave the image out")
-        lists.append(list(captions))
+        lists.append(checked_reference_list(f"references[{key!r}]", captions))
     return ids, lists
+
+
+def checked_reference_list(where: str, captions: Any) -> list[str]:
+    """`captions` as a list of reference captions, else a one-line error naming `where`
+    (a str alone, another type, a caption that is no str, no caption at all)."""
+    if isinstance(captions, str):
+        raise TypeError(f"{where} is a str, not a list of reference captions. Fix: wrap it "
+                        f"in a list: [{_short(captions)!r}]")
+    if not isinstance(captions, Sequence):
+        raise TypeError(f"{where} is {io.kind_of(captions)}, not a list of reference captions")
+    for j, caption in enumerate(captions):
+        if not isinstance(caption, str):
+            raise TypeError(f"{where}[{j}] is {io.kind_of(caption)}, not a str caption")
+    if not captions:
+        raise ValueError(f"{where} has no reference captions. Fix: give it at least one, or "
+                         "leave the image out")
+    return list(captions)
 
 
 def _checked_ids(image_ids: Any) -> list[int]:
