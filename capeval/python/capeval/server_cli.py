@@ -199,7 +199,7 @@ def _settings(args: argparse.Namespace, **overrides):
                              for e in error.errors())
         source = args.settings or "the CAPEVAL_* environment variables"
         raise SystemExit(_error(f"bad settings in {source}: {problems}")) from None
-    if settings.backend == "postgresql" or settings.queue_kind == "procrastinate":
+    if settings.needs_postgres_modules:
         from capeval.server.core.db import require_postgres_modules
 
         require_postgres_modules()  # before anything half-starts without them

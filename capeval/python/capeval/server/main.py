@@ -56,7 +56,7 @@ def make_queue(settings: Settings, sessions) -> ScoringQueue:
 
 def create_app(settings: Settings | None = None, *, configure_logs: bool = True) -> FastAPI:
     settings = settings or load_settings()
-    if settings.backend == "postgresql" or settings.queue_kind == "procrastinate":
+    if settings.needs_postgres_modules:
         require_postgres_modules()
     if configure_logs:
         configure_logging(settings.log_format, settings.log_level)

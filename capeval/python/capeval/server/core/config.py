@@ -75,6 +75,11 @@ class Settings(BaseSettings):
         return "sqlite" if self.database_url.startswith("sqlite") else "postgresql"
 
     @property
+    def needs_postgres_modules(self) -> bool:
+        """Whether this server imports psycopg and procrastinate (`capeval[postgres]`)."""
+        return self.backend == "postgresql" or self.queue_kind == "procrastinate"
+
+    @property
     def queue_kind(self) -> Literal["in-process", "procrastinate"]:
         if self.queue != "auto":
             return self.queue
