@@ -23,7 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 #: Imported once by the fork server, so that children start with them loaded.
-PRELOAD = ["capeval.server.services.scoring"]
+PRELOAD = ["capeval.server.services.scoring", "capeval.server.services.scoring_warmup"]
 
 
 class LimitExceeded(Exception):
