@@ -262,14 +262,16 @@ class BADMMGPS(TrajectoryOptimization):
         return gps.linearize_policy(x, mean, policy.cov.get_value(), prior=niw)
 
     def _policy_step(self, state: GPSState, samples) -> tuple[float, float]:
-        """Fit the network to every controller's mean at its samples' states, weighted
-        by the controller's precision, the network seeing its observations of those
-        states; set its covariance in closed form. Returns the weighted loss on all pairs
-        before and after."""
+        """Fit the network to the minimiser of the policy step's Lagrangian: every
+        controller's mean at its samples' states shifted by S_t lambda_t / nu_t, weighted
+        by nu_t times the controller's precision (`gps.controller_pairs`), the network
+        seeing its observations of those states; set its covariance in closed form.
+        Returns the weighted loss on all pairs before and after."""
         policy = state.policy
         pairs = gps.controller_pairs([cs.controller for cs in state.conditions],
                                      [batch.x for batch in samples],
-                                     [self._observations[c] for c in range(len(samples))])
+                                     [self._observations[c] for c in range(len(samples))],
+                                     duals=self._policy_step_duals(state))
         before = dataset_loss(policy, *pairs) if bool(policy.normalized.get_value()) \
             else float("nan")  # (a first fit sets the normalisation: no "before" yet)
         frozen = state.iteration < self.config.gps.frozen_vision_iterations
@@ -277,6 +279,10 @@ class BADMMGPS(TrajectoryOptimization):
         policy.cov.set_value(covariance_from_precisions(pairs[2]))
         state.policy_steps += 1
         return before, dataset_loss(policy, *pairs)
+
+    def _policy_step_duals(self, state: GPSState):
+        """The (lambda, nu) of each condition the policy step's Lagrangian holds."""
+        return state.duals
 
 
 
@@ -319,3 +325,6 @@ class MDGPS(BADMMGPS):
 
     def _update_duals(self, state: GPSState, c: int, x, result) -> None:
         pass  # mirror descent has no duals
+
+    def _policy_step_duals(self, state: GPSState):
+        return None  # its policy step is a plain precision-weighted regression

@@ -31,6 +31,7 @@ from visuomotor.trajopt.lqr import (
     lqr_backward,
     neg_log_prev,
     quadratic_cost,
+    value_scale,
 )
 from visuomotor.trajopt.step_size import (
     Improvement,
@@ -67,4 +68,5 @@ __all__ = [
     "optimize_batch",
     "quadratic_cost",
     "trajectory_kl",
+    "value_scale",
 ]

@@ -105,7 +105,8 @@ def augmented_cost(
     With `nu` (T,), the weights of guided policy search's KL to the policy (whose
     -nu_t log pi term `cost` then already holds): (c - eta log p_prev) / (eta + nu_t),
     the entropy of p being counted once with the weight of both KL terms. nu = 0 gives
-    back c/eta - log p_prev.
+    back c/eta - log p_prev. Each step is then in its own units: the backward pass must
+    rescale the value function between steps (`value_scale`).
     """
     kl = neg_log_prev(prev)
     if nu is None:
@@ -116,6 +117,17 @@ def augmented_cost(
     return QuadraticCost(C=(cost.C + eta * kl.C) * scale[:, None, None],
                          c=(cost.c + eta * kl.c) * scale[:, None],
                          const=(cost.const + eta * kl.const) * scale)
+
+
+@jax.jit
+def value_scale(eta: jax.Array, nu: jax.Array) -> jax.Array:
+    """(eta + nu_{t+1}) / (eta + nu_t) for t = 0..T-1 (1 at the last step, whose next value
+    is 0): what V_{t+1} is multiplied by before it enters step t's Q when every step's
+    cost is divided by its own eta + nu_t (`augmented_cost`). Dividing step t of the
+    Lagrangian sum_t E[c~_t] - (eta + nu_t) H_t by eta + nu_t leaves each step's
+    minimiser unchanged only if the cost-to-go it sees is in the same units."""
+    weight = eta + jnp.asarray(nu)
+    return jnp.append(weight[1:] / weight[:-1], 1.0)
 
 
 @pytree_dataclass
@@ -134,13 +146,18 @@ class BackwardResult:
 
 
 @jax.jit
-def lqr_backward(cost: QuadraticCost, dynamics: LinearDynamics) -> BackwardResult:
+def lqr_backward(cost: QuadraticCost, dynamics: LinearDynamics,
+                 value_scale: jax.Array | None = None) -> BackwardResult:
     """Maximum-entropy LQR on a per-step quadratic cost (no KL term; see `backward`).
 
     cost: C (T, n, n), c (T, n); dynamics: F (T, dX, n), f (T, dX) (noise does not change
     the controller). Q_t = C_t + F_t^T V_{t+1} F_t (symmetrised), q_t = c_t + F_t^T (V_{t+1}
     f_t + v_{t+1}), V_T = 0 (so the last step's dynamics are unused). The controller is
     K = -Quu^-1 Qux, k = -Quu^-1 qu, covariance Quu^-1, precision Quu.
+
+    value_scale (T,), optional: step t's costs are in units s_t (each step's cost divided
+    by its own entropy weight), so V_{t+1}, v_{t+1} are multiplied by value_scale[t] =
+    s_{t+1} / s_t before they enter Q_t (see `augmented_cost`; None: all 1).
     """
     dX = dynamics.F.shape[1]
     n = dynamics.F.shape[2]
@@ -149,7 +166,8 @@ def lqr_backward(cost: QuadraticCost, dynamics: LinearDynamics) -> BackwardResul
 
     def step(carry, inputs):
         Vxx, vx = carry
-        C, c, F, f = inputs
+        C, c, F, f, scale = inputs
+        Vxx, vx = scale * Vxx, scale * vx
         Q = _sym(C + F.T @ Vxx @ F)
         q = c + F.T @ (Vxx @ f + vx)
         Quu, Qux, Qxx = Q[dX:, dX:], Q[dX:, :dX], Q[:dX, :dX]
@@ -165,8 +183,10 @@ def lqr_backward(cost: QuadraticCost, dynamics: LinearDynamics) -> BackwardResul
         return (Vxx_new, vx_new), out
 
     zeros = (jnp.zeros((dX, dX), cost.C.dtype), jnp.zeros((dX,), cost.C.dtype))
+    scales = (jnp.ones(cost.C.shape[0], cost.C.dtype) if value_scale is None
+              else jnp.asarray(value_scale, cost.C.dtype))
     _, (K, k, cov, Quu, Vxx, vx, ok) = lax.scan(
-        step, zeros, (cost.C, cost.c, dynamics.F, dynamics.f), reverse=True
+        step, zeros, (cost.C, cost.c, dynamics.F, dynamics.f, scales), reverse=True
     )
     controller = LinearGaussianController(
         K=K, k=k, cov=cov, chol=jnp.linalg.cholesky(cov), inv_cov=Quu
@@ -213,11 +233,14 @@ def backward(
 
     def body(state):
         eta_next, delta, _, _ = state
-        res = lqr_backward(augmented_cost(cost, prev, eta_next, nu), dynamics)
+        res = solve(eta_next)
         return eta0 + delta, 2.0 * delta, eta_next, res
 
-    shapes = jax.eval_shape(lambda: lqr_backward(augmented_cost(cost, prev, eta0, nu),
-                                                 dynamics))
+    def solve(eta_try):
+        scale = None if nu is None else value_scale(eta_try, nu).astype(cost.C.dtype)
+        return lqr_backward(augmented_cost(cost, prev, eta_try, nu), dynamics, scale)
+
+    shapes = jax.eval_shape(lambda: solve(eta0))
     blank = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
     init = (eta0, jnp.asarray(PD_DELTA0, eta0.dtype), eta0, blank)
     _, _, eta_used, res = lax.while_loop(cond, body, init)
