@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from visuomotor import envs
-from visuomotor.envs import Agent, Observation, rollout
+from visuomotor.envs import Agent, Observation, rollout, tasks
 
 EXPECTED = {
     # name: (dX, dU, dE, T, dt)
@@ -216,16 +216,34 @@ def test_rendered_images_are_not_constant(name):
     agent.close()
 
 
-@pytest.mark.parametrize("name", ["peg2d", "peg3d"])
-def test_peg_starts_upright_above_the_centre_of_the_hole_region(name):
+@pytest.mark.parametrize(("name", "centre", "height"), [
+    ("peg2d", tasks.PEG2D_HOLE_CENTER, 0.45), ("peg3d", tasks.PEG3D_HOLE_CENTER, 0.3)])
+def test_peg_starts_upright_above_the_centre_of_the_hole_region(name, centre, height):
     task = envs.make(name)
     agent = task.make_agent()
-    bottoms = np.array([task.hole_bottom(c) for c in range(task.num_conditions)])
-    centre = bottoms.mean(axis=0)
-    table_top = bottoms[:, 2].max() + 0.25  # the holes are 0.25 deep (peg2d's vary in height)
+    table_top = centre[2] + 0.25  # the holes are 0.25 deep
     for c in range(task.num_conditions):
         obs = agent.reset(c)
         tip, base = obs.ee[:3], obs.ee[3:6]
         np.testing.assert_allclose(tip[:2], centre[:2], atol=1e-3)
-        np.testing.assert_allclose(tip[2], table_top + 0.3, atol=0.01)
+        np.testing.assert_allclose(tip[2], table_top + height, atol=0.01)
         np.testing.assert_allclose(base - tip, [0.0, 0.0, task.peg_length], atol=1e-3)
+
+
+@pytest.mark.parametrize(("name", "region"), [("peg2d", tasks.PEG2D_REGION_RADIUS),
+                                              ("peg3d", tasks.PEG3D_REGION_RADIUS)])
+def test_peg_holes_lie_in_one_surface_within_the_papers_region(name, region):
+    """Appendix B.1: holes at one table height, lateral offsets within the region; the 4
+    held-out holes are new ones. peg2d's training holes are equally spaced over 20 cm."""
+    task = envs.make(name)
+    train = np.array([task.hole_bottom(c) for c in task.conditions])
+    test = np.array([task.hole_bottom(c) for c in task.test_conditions])
+    centre = np.asarray(tasks.PEG2D_HOLE_CENTER if name == "peg2d" else tasks.PEG3D_HOLE_CENTER)
+    holes = np.concatenate([train, test])
+    assert len(train) == len(test) == 4
+    np.testing.assert_allclose(holes[:, 2], centre[2])
+    assert np.all(np.linalg.norm(holes[:, :2] - centre[:2], axis=1) <= region + 1e-12)
+    assert np.min(np.linalg.norm(test[:, None, :2] - train[None, :, :2], axis=-1)) > 0.01
+    if name == "peg2d":
+        np.testing.assert_allclose(np.diff(np.sort(train[:, 0])), 0.2 / 3)
+        np.testing.assert_allclose(train[:, 1], 0.0)

@@ -276,37 +276,39 @@ class Task:
 # -- the tasks --------------------------------------------------------------------------
 
 
-def _ring(center, radius: float, n: int = 4, plane: str = "xy", phase: float = np.pi / 4):
-    """n points on a circle of `radius` around `center`, in the given coordinate plane."""
-    center = np.asarray(center, dtype=np.float64)
-    i, j = {"xy": (0, 1), "xz": (0, 2)}[plane]
-    out = []
-    for k in range(n):
-        a = phase + 2 * np.pi * k / n
-        p = center.copy()
-        p[i] += radius * np.cos(a)
-        p[j] += radius * np.sin(a)
-        out.append(p)
-    return out
+def _along_surface(center, offsets) -> list[np.ndarray]:
+    """Holes in one table surface, at lateral (x) offsets from `center`."""
+    return [np.asarray(center, dtype=np.float64) + np.array([dx, 0.0, 0.0]) for dx in offsets]
 
 
-def _unseen_holes(center, radius: float, plane: str):
-    """The 4 held-out holes (the paper: train on 4, test on 4 new): on the circle of
-    half the region's radius, at the angles halfway between the training holes, so each
-    is new in both distance and direction from the centre."""
-    return _ring(center, 0.5 * radius, 4, plane, phase=0.0)
+def _in_disc(center, radius: float, n: int, seed: int) -> list[np.ndarray]:
+    """n points drawn uniformly in the horizontal disc of `radius` around `center` (a
+    fixed draw: the task is the same in every run)."""
+    rng = np.random.default_rng(seed)
+    r = radius * np.sqrt(rng.uniform(size=n))
+    a = rng.uniform(0.0, 2 * np.pi, size=n)
+    return [np.asarray(center, dtype=np.float64) + np.array([ri * np.cos(ai), ri * np.sin(ai), 0.0])
+            for ri, ai in zip(r, a, strict=True)]
 
 
 # peg2d: planar; state [shoulder, elbow, wrist (passive), their velocities].
+# The paper (Appendix B.1): "four equally spaced starting states in a 20 cm region for the
+# 2D arm", the shoulder moved relative to the hole; the network's holes lie in a region
+# of radius 0.2, 4 for training and 4 new for testing, all in one surface (Figure 5: the
+# blind network's end effector "follows the surface to find the slot"). So: one table
+# height, the 4 training holes equally spaced over 20 cm, the 4 new ones two between
+# them and two beyond them, inside the 0.2 region.
 PEG2D_HOLE_CENTER = (0.6, 0.0, -1.0)
 PEG2D_REGION_RADIUS = 0.2
-# The peg starts hanging straight down over the centre of the hole region, its tip 0.3
-# above the table top of the highest hole, so every hole is within the region radius of the start
-# (starting off to one side, every condition began with a long lateral swing of the
-# passive peg, and the holes on the far side were found in some seeds only).
+PEG2D_HOLE_OFFSETS = (-0.1, -0.1 / 3, 0.1 / 3, 0.1)
+PEG2D_TEST_HOLE_OFFSETS = (-0.15, -0.2 / 3, 0.2 / 3, 0.15)
+# The peg starts hanging straight down over the centre of the hole region, its tip 0.45
+# above the table top (starting off to one side, every condition began with a long
+# lateral swing of the passive peg).
 PEG2D_INIT_QPOS = (-1.3374, 2.0314, -0.6939)  # tip (0.6, -0.3), base (0.6, 0.2)
 
-# peg3d: 6 DoF; hole region in the table plane.
+# peg3d: 6 DoF; the paper: "four random starting states in a 10 cm radius for the 3D
+# arm"; networks: holes in a region of radius 0.1. All in the table plane.
 PEG3D_HOLE_CENTER = (0.5, 0.0, -0.7)
 PEG3D_REGION_RADIUS = 0.1
 # As in peg2d: the peg vertical, its tip 0.3 above the table top over the centre of the
@@ -328,8 +330,8 @@ ARM7_INIT_QPOS = (0.0, -0.5, 0.0, 0.2, 0.0, 1.6, 0.0)  # peg tilted down, tip ~0
 
 
 def peg2d() -> Task:
-    holes = _ring(PEG2D_HOLE_CENTER, PEG2D_REGION_RADIUS, 4, "xz")
-    tests = _unseen_holes(PEG2D_HOLE_CENTER, PEG2D_REGION_RADIUS, "xz")
+    holes = _along_surface(PEG2D_HOLE_CENTER, PEG2D_HOLE_OFFSETS)
+    tests = _along_surface(PEG2D_HOLE_CENTER, PEG2D_TEST_HOLE_OFFSETS)
     return Task(
         name="peg2d",
         model_file="peg2d.xml",
@@ -343,15 +345,16 @@ def peg2d() -> Task:
         gravcomp_bodies=("link1", "link2"),  # not the peg: it hangs from the passive wrist
         description=(
             "Planar 2-link arm (shoulder, elbow actuated) with a 0.5-long peg hanging from a"
-            " passive wrist; insert it into a slot. dX 6, dU 2, 8 s at 100 Hz; 4 hole"
-            " positions on a circle of radius 0.2 in the arm plane."
+            " passive wrist; insert it into a slot. dX 6, dU 2, 8 s at 100 Hz; 4 training"
+            " holes equally spaced over 20 cm of one table surface, 4 new ones for the"
+            " network within 0.2 of the centre."
         ),
     )
 
 
 def peg3d() -> Task:
-    holes = _ring(PEG3D_HOLE_CENTER, PEG3D_REGION_RADIUS, 4, "xy")
-    tests = _unseen_holes(PEG3D_HOLE_CENTER, PEG3D_REGION_RADIUS, "xy")
+    holes = _in_disc(PEG3D_HOLE_CENTER, PEG3D_REGION_RADIUS, 4, seed=0)
+    tests = _in_disc(PEG3D_HOLE_CENTER, PEG3D_REGION_RADIUS, 4, seed=1)
     return Task(
         name="peg3d",
         model_file="peg3d.xml",
@@ -365,8 +368,8 @@ def peg3d() -> Task:
         gravcomp_bodies=("upper_arm", "forearm", "hand"),
         description=(
             "6-DoF arm (3 shoulder, 1 elbow, 2 wrist) with a rigid 0.5-long peg; insert it"
-            " into a square hole. dX 12, dU 6, 8 s at 100 Hz; 4 hole positions on a circle"
-            " of radius 0.1 on the table."
+            " into a square hole. dX 12, dU 6, 8 s at 100 Hz; 4 training holes drawn within"
+            " 0.1 of the centre of the table, 4 new ones for the network."
         ),
     )
 
