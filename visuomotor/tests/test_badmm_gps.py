@@ -29,6 +29,11 @@ def test_badmm_gps_trains_and_evaluates_the_network(tmp_path):
         assert m["seconds"]["policy"] > 0 and m["seconds"]["evaluation"] > 0
     # The duals moved: nu follows each step's KL, so its mean leaves the initial 0.01.
     assert any(abs(nu - 0.01) > 1e-9 for nu in metrics[-1]["nu_mean"])
+    # The diagnostics of every iteration: KL(p || pi) per condition, nu, the covariance.
+    for m in metrics:
+        assert len(m["kl_to_policy"]) == len(m["nu_median"]) == len(m["step_mult"]) == 4
+        assert all(k >= 0 for k in m["kl_to_policy"]) and m["policy_cov_trace"] > 0
+        assert all(med > 0 for med in m["nu_median"])
     assert (run.path / "learning_curve.png").stat().st_size > 0  # with the network's curves
 
 
@@ -39,7 +44,7 @@ def test_badmm_gps_resumes(tmp_path):
 
 
 def test_mirror_descent_gps_runs_without_duals(tmp_path):
-    """MDGPS on the same pieces: no duals (nu stays at its initial value); after the
+    """MDGPS on the same pieces: no duals (none logged); after the
     first iteration the trajectory step's KL is to the linearised network; the policy
     step trains the network; selectable in the config."""
     import jax
@@ -55,7 +60,8 @@ def test_mirror_descent_gps_runs_without_duals(tmp_path):
     algorithm = MDGPS(config, envs.make("peg2d", short=30))
     state = algorithm.initial_state()
     first = algorithm.iterate(state)
-    assert first["nu_mean"] == pytest.approx([0.01] * 4, abs=1e-15)
+    assert "nu_mean" not in first and "nu_median" not in first  # no duals
+    assert len(first["kl_to_policy"]) == 4 and first["policy_cov_trace"] > 0
     cs = state.conditions[0]
     expansion, dynamics, initial, _ = cs.last
     x = jnp.asarray(algorithm.sampler.sample(0, cs.controller, 4, jax.random.PRNGKey(5)).x)

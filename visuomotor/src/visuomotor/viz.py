@@ -18,11 +18,32 @@ def _pyplot():
     return plt
 
 
+#: Per-iteration diagnostics drawn beside the learning curve when a run logged them:
+#: metrics key -> (panel title, log scale).
+DIAGNOSTICS = {
+    "step_mult": ("step multiplier", True),
+    "exploration_sd": ("sampling controller's action sd", True),
+    "kl_to_policy": ("KL(p || pi) per trajectory", True),
+    "nu_median": ("median nu_t", True),
+    "policy_cov_trace": ("trace of the policy covariance", True),
+}
+
+
 def learning_curve(metrics: list[dict[str, Any]], path: str | Path, title: str = "",
                    success_threshold: float | None = 0.1) -> None:
-    """Distance to the target of each condition vs samples per condition, one run."""
+    """Distance to the target of each condition vs samples per condition, one run; beside
+    it, each diagnostic of `DIAGNOSTICS` the run logged (per condition, or one value)."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
+    shown = [k for k in DIAGNOSTICS if metrics and all(k in m for m in metrics)]
+    if not shown:
+        fig, ax = plt.subplots(figsize=(6, 4))
+    else:
+        rows = 1 + (len(shown) + 1) // 2
+        fig = plt.figure(figsize=(10, 3.2 * rows))
+        grid = fig.add_gridspec(rows, 2)
+        ax = fig.add_subplot(grid[0, :])
+        for i, key in enumerate(shown):
+            _diagnostic_panel(fig.add_subplot(grid[1 + i // 2, i % 2]), metrics, key)
     samples = [m["samples_per_condition"] for m in metrics]
     distances = np.array([m["distance"] for m in metrics])  # (iterations, conditions)
     for c in range(distances.shape[1]):
@@ -39,6 +60,19 @@ def learning_curve(metrics: list[dict[str, Any]], path: str | Path, title: str =
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _diagnostic_panel(ax, metrics: list[dict[str, Any]], key: str) -> None:
+    label, log = DIAGNOSTICS[key]
+    samples = [m["samples_per_condition"] for m in metrics]
+    values = np.array([np.atleast_1d(np.asarray(m[key], dtype=float)) for m in metrics])
+    for c in range(values.shape[1]):
+        ax.plot(samples, values[:, c], lw=1, alpha=0.7 if values.shape[1] > 1 else 1.0,
+                color=None if values.shape[1] > 1 else "k")
+    ax.set_title(label, fontsize=9)
+    ax.set_xlabel("samples per condition", fontsize=8)
+    if log and np.all(values[np.isfinite(values)] > 0):
+        ax.set_yscale("log")
 
 
 def overlay(runs: dict[str, list[list[dict[str, Any]]]], path: str | Path, title: str = "",

@@ -37,6 +37,7 @@ from visuomotor import gps, trajopt
 from visuomotor.algorithms.trajectory_only import (
     TrainingState,
     TrajectoryOptimization,
+    exploration_sd,
 )
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import Task
@@ -145,9 +146,10 @@ class BADMMGPS(TrajectoryOptimization):
         self._linearizations.clear()
         self._observations.clear()
         fits, samples = [], []
-        record = {k: [] for k in ("distance", "kl", "eta", "trajopt_failed")}
+        record = {k: [] for k in ("distance", "kl", "eta", "trajopt_failed", "exploration_sd")}
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
+            record["exploration_sd"].append(exploration_sd(cs.controller))
             x = jnp.asarray(batch.x)  # the one array every linearisation of c is around
             observations = self.inputs.of_batch(batch, self.inputs.target(self.task, c))
             self._observations[c] = jnp.asarray(observations)
@@ -188,6 +190,7 @@ class BADMMGPS(TrajectoryOptimization):
         record["eta"] = [cs.eta for cs in state.conditions]
         record["step_mult"] = [cs.step_mult for cs in state.conditions]
         record["trajopt_failed"] = [r is None for r in results]
+        record |= self._diagnostics(state, fits, results)
 
         t = time.perf_counter()
         evaluation = gps.network_evaluation(state.policy, self.inputs, self.task, self.agent,
@@ -195,8 +198,28 @@ class BADMMGPS(TrajectoryOptimization):
         timings["evaluation"] = time.perf_counter() - t
 
         return self._finish_iteration(state, start, timings, record | evaluation | {
-            "policy_loss": list(losses),
-            "nu_mean": [float(jnp.mean(nu)) for _, nu in state.duals or []]})
+            "policy_loss": list(losses)})
+
+    def _diagnostics(self, state: GPSState, fits, results) -> dict[str, Any]:
+        """What the authors' users watch, per iteration: each condition's KL(p || pi) of
+        the new controller to the trained network (linearised around the condition's
+        samples, under the controller's marginals; NaN after a failed step), the mean and
+        median nu_t (BADMM), and the trace of the network's covariance."""
+        kls = []
+        for c, result in enumerate(results):
+            if result is None:
+                kls.append(float("nan"))
+                continue
+            linear_policy = self._linearize(state, c, fits[c][0])
+            kls.append(float(jnp.sum(trajopt.controller_kl_per_step(
+                state.conditions[c].controller, linear_policy, result.mu, result.sigma))))
+        out = {"kl_to_policy": kls,
+               "policy_cov_trace": float(jnp.trace(state.policy.cov.get_value()))}
+        duals = self._policy_step_duals(state)
+        if duals is not None:  # (mirror descent has none)
+            out["nu_mean"] = [float(jnp.mean(nu)) for _, nu in duals]
+            out["nu_median"] = [float(jnp.median(nu)) for _, nu in duals]
+        return out
 
     def _step_bound(self, state: GPSState, c: int, expansion, dynamics, initial, x) -> float:
         """The trajectory step's KL bound epsilon (the controllers' step-size rule)."""

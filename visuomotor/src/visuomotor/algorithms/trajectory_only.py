@@ -238,11 +238,12 @@ class TrajectoryOptimization:
         Conditions run one after another: running them on a thread pool was ~1.8x faster
         on 2 cores but deadlocked XLA's CPU thread pool inside EM."""
         start, timings, timed = self._start_iteration()
-        record: dict[str, list[float]] = {k: [] for k in
-                                          ("distance", "cost", "kl", "eta", "step_mult")}
+        record: dict[str, list[float]] = {k: [] for k in ("distance", "cost", "kl", "eta",
+                                                          "step_mult", "exploration_sd")}
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
         for c, cs in enumerate(state.conditions):
             batch, expansion, dynamics, initial = self._sample_and_fit(c, cs, keys[c], timed)
+            record["exploration_sd"].append(exploration_sd(cs.controller))
             result = timed("trajopt", self._step, cs, expansion, dynamics, initial)
             cs.last = (expansion, dynamics, initial, cs.controller)
             cs.controller, cs.eta = result.controller, float(result.eta)
@@ -353,3 +354,11 @@ class TrajectoryOptimization:
 def step_costs(cost, x, u, ee, ee_jac) -> jax.Array:
     """Per-step costs (N, T) of N trajectories (x (N, T, dX), ...)."""
     return jax.vmap(lambda *a: cost.value(CostInputs(*a)))(x, u, ee, ee_jac)
+
+
+def exploration_sd(controller) -> float:
+    """The typical standard deviation of a controller's action noise: sqrt of the mean
+    over steps and action dimensions of the diagonal of its covariance (a diagnostic:
+    where it collapses, the samples stop telling the dynamics fit anything new)."""
+    return float(jnp.sqrt(jnp.mean(jnp.diagonal(controller.cov, axis1=-2, axis2=-1))))
+
