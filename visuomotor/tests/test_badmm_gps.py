@@ -132,3 +132,36 @@ def test_the_held_out_distances_are_to_the_held_out_holes():
         hole = agent.hole_bottom()  # the scene of the last reset: condition c
         assert metrics["policy_test_distance"][c] == pytest.approx(
             float(np.linalg.norm(out.EE[-1, :3] - hole)), rel=1e-5)
+
+
+def test_dual_gradient_descent_gps_moves_nu_by_the_kl_and_keeps_lambda_zero():
+    """Section 6.1's formulation: nu_t <- max(0, nu_t + step KL_t(p || pi)), no lambda."""
+    import jax.numpy as jnp
+
+    from visuomotor import envs, trajopt
+    from visuomotor.algorithms import DualGradientGPS, make_algorithm
+
+    config = from_dict({"name": "dgd", "task": "peg2d", "task_options": {"short": 30},
+                        "algorithm": {"iterations": 1, "samples_per_condition": 4},
+                        "gps": {"method": "dgd", "train_steps": 300, "dgd_step": 3.0}})
+    task = envs.make("peg2d", short=30)
+    algorithm = make_algorithm(config, task)
+    assert isinstance(algorithm, DualGradientGPS)
+    state = algorithm.initial_state()
+    nu0 = [nu for _, nu in state.duals]
+    seen = {}
+    original = algorithm._update_duals
+
+    def spy(state, c, x, result):
+        seen[c] = trajopt.controller_kl_per_step(
+            state.conditions[c].controller, algorithm._linearize(state, c, x), result.mu,
+            result.sigma)
+        original(state, c, x, result)
+
+    algorithm._update_duals = spy
+    metrics = algorithm.iterate(state)
+    for c, (lam, nu) in enumerate(state.duals):
+        np.testing.assert_array_equal(lam, 0.0)
+        np.testing.assert_allclose(nu, jnp.maximum(nu0[c] + 3.0 * seen[c], 0.0), rtol=1e-12)
+    assert all(med > 0.01 for med in metrics["nu_median"])
+    algorithm.close()

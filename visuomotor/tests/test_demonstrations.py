@@ -26,7 +26,7 @@ def test_the_targets_move_from_holding_the_start_to_the_task_target():
     assert targets.shape == (4, 18)
     assert targets[0, 9] == 0.0 and targets[0, 1] == pytest.approx(1.2)  # stand still
     np.testing.assert_allclose(targets[:, 9], [0.0, 0.7, 1.4, 2.1])
-    np.testing.assert_allclose(targets[-1], task.cost.state_target)
+    np.testing.assert_allclose(targets[-1], task.demonstration_cost.state_target)
     with pytest.raises(ValueError, match="state cost"):
         demonstration(envs.make("peg2d", short=True), 0)
 

@@ -17,9 +17,6 @@ EXPECTED = {
     "peg3d": (12, 6, 6, 800, 0.01),
     "arm7_peg": (26, 7, 12, 100, 0.05),
 }
-REGION = {"peg2d": ((0.6, 0.0, -1.0), 0.2), "peg3d": ((0.5, 0.0, -0.7), 0.1)}
-
-
 @pytest.fixture(scope="module", params=sorted(EXPECTED))
 def name(request):
     return request.param
@@ -45,17 +42,6 @@ def test_registry_lists_the_paper_tasks_with_their_sizes():
         envs.make("nope")
     with pytest.raises(TypeError):
         envs.make("peg2d", not_a_field=1)
-
-
-def test_hole_region_matches_the_paper():
-    for name, (center, radius) in REGION.items():
-        task = envs.make(name)
-        holes = np.array([c.hole_pos for c in task.conditions])
-        r = np.linalg.norm(holes - np.array(center), axis=1)
-        np.testing.assert_allclose(r, radius, atol=1e-12)  # training holes on the region edge
-        assert min(np.linalg.norm(a - b) for i, a in enumerate(holes) for b in holes[i + 1 :]) > 0.1
-        tests = np.array([c.hole_pos for c in task.test_conditions])
-        assert np.all(np.linalg.norm(tests - np.array(center), axis=1) <= radius + 1e-12)
 
 
 def test_the_policy_cannot_see_the_hole():

@@ -97,16 +97,26 @@ def test_bad_settings_are_refused_with_the_reason():
         ResistiveDrag(bodies=("link",), normal=-1.0, tangent=1.0)
 
 
-def test_the_resistive_swimmer_feels_linear_drag_and_no_mujoco_fluid():
+def test_the_swimmer_feels_the_classic_swimmers_linear_drag_and_no_mujoco_fluid():
+    """The default swimmer: linear drag, 25x harder across a link than along it, 7.5 per
+    second per unit of the links' mass (the classic swimmer's time constants)."""
     from visuomotor import envs
 
-    agent = envs.make("swimmer", fluid="resistive").make_agent()
+    agent = envs.make("swimmer").make_agent()
     assert agent.model.opt.density == 0.0 and agent.model.opt.viscosity == 0.0
-    forces = []
+    mass = sum(agent.model.body(b).mass[0] for b in ("head", "middle", "tail"))
+    sideways, along = [], []
     for v in (0.1, 1.0):
         agent.set_state(np.zeros(5), np.array([0.0, v, 0.0, 0.0, 0.0]))  # straight, sideways
-        forces.append(-agent.data.qfrc_passive[1])
-    assert forces[0] == pytest.approx(3 * 30.0 * 0.1) and forces[1] == pytest.approx(10 * forces[0])
+        sideways.append(-agent.data.qfrc_passive[1])
+        agent.set_state(np.zeros(5), np.array([v, 0.0, 0.0, 0.0, 0.0]))  # along the body
+        along.append(-agent.data.qfrc_passive[0])
+    assert sideways[1] == pytest.approx(10 * sideways[0])  # linear in the speed
+    assert along[1] == pytest.approx(10 * along[0])
+    assert sideways[1] / mass == pytest.approx(7.5, rel=1e-4)  # per second, at 1 m/s
+    assert sideways[1] / along[1] == pytest.approx(25.0)
+    water = envs.make("swimmer", fluid="mujoco").make_agent()  # the old fluid, as an option
+    assert water.model.opt.density == 1000.0
     with pytest.raises(ValueError, match="drag_bodies"):
         envs.make("peg2d", fluid="resistive")
 

@@ -29,9 +29,17 @@ def test_sizes_and_cost(task):
     rng = np.random.default_rng(0)
     x, u = rng.normal(size=(3, 18)), rng.normal(size=(3, 6)) * 50
     inputs = CostInputs(jnp.asarray(x), jnp.asarray(u), jnp.zeros((3, 3)), jnp.zeros((3, 3, 18)))
+    # The paper's: 1/2 wu |u|^2 + 1/2 wv (v_x - 2.1)^2 + 1/2 wh (p_y - 1.1)^2, wu 1e-4,
+    # wv 1, wh 1 (Appendix B.1).
     expected = (0.5e-4 * np.sum(u * u, axis=1) + 0.5 * (x[:, 9] - 2.1) ** 2
-                + 50.0 * (x[:, 1] - 1.1) ** 2 + 5.0 * x[:, 2] ** 2)
+                + 0.5 * (x[:, 1] - 1.1) ** 2)
     np.testing.assert_allclose(np.asarray(task_cost(task, 0).value(inputs)), expected,
+                               rtol=1e-12)
+    # The demonstration's cost holds the root height and the torso up as well.
+    demo = task.replace(cost=task.demonstration_cost)
+    expected_demo = (0.5e-4 * np.sum(u * u, axis=1) + 0.5 * (x[:, 9] - 2.1) ** 2
+                     + 50.0 * (x[:, 1] - 1.1) ** 2 + 5.0 * x[:, 2] ** 2)
+    np.testing.assert_allclose(np.asarray(task_cost(demo, 0).value(inputs)), expected_demo,
                                rtol=1e-12)
 
 

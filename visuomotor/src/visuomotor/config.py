@@ -79,7 +79,9 @@ class InitialControllerConfig:
 @dataclass(frozen=True)
 class GPSConfig:
     #: "none": controllers only; "badmm": guided policy search with BADMM duals;
-    #: "mdgps": mirror-descent guided policy search (KL bound to the linearised network).
+    #: "mdgps": mirror-descent guided policy search (KL bound to the linearised network);
+    #: "dgd": the dual gradient descent formulation of the paper's simulated network
+    #: results (Section 6.1; multipliers on KL(p || pi) alone).
     method: str = "none"
     #: The network: hidden layer sizes and their activation (relu, softplus, tanh).
     hidden: list[int] = field(default_factory=lambda: [40, 40])
@@ -108,6 +110,9 @@ class GPSConfig:
     #: Dual step size and the initial weight of the KL to the policy.
     alpha: float = 0.1
     nu_initial: float = 0.01
+    #: Dual gradient descent ("dgd"): nu_t += dgd_step * KL_t(p || pi) per dual step
+    #: (the authors' code's lg_step default).
+    dgd_step: float = 10.0
     #: BADMM's trajectory, policy and dual steps repeated on each iteration's samples
     #: (the authors' code: 4 for BADMM; mirror descent takes 1).
     inner_iterations: int = 1

@@ -71,11 +71,18 @@ def holding_controller(task: Task, condition: int, stiffness: float, damping: fl
     return LinearGaussianController.from_covariance(K, k, np.broadcast_to(np.eye(dU), (T, dU, dU)))
 
 
+def demonstration_cost(task: Task):
+    """The cost the demonstration is made on: the task's `demonstration_cost`, or else
+    its own."""
+    return task.demonstration_cost if task.demonstration_cost is not None else task.cost
+
+
 def staged_targets(task: Task, x0: np.ndarray, stages: int) -> list[tuple[float, ...]]:
     """The state targets of the continuation: x0 on the weighted entries (hold the start),
-    then `stages` equal steps to the task's target."""
-    weights = np.asarray(task.cost.state_weights)
-    goal = np.asarray(task.cost.state_target)
+    then `stages` equal steps to the target of the demonstration's cost."""
+    cost = demonstration_cost(task)
+    weights = np.asarray(cost.state_weights)
+    goal = np.asarray(cost.state_target)
     start = np.where(weights > 0, x0, goal)
     return [tuple(start + s / stages * (goal - start)) for s in range(stages + 1)]
 
@@ -84,11 +91,12 @@ def demonstration(task: Task, condition: int, settings: DemonstrationSettings | 
                   agent=None, progress=None, **ilqg_settings):
     """A demonstration on `condition`: (controller, list of each stage's ILQGResult).
 
-    Needs a task with a state cost (`task.cost.state_weights`); `progress(stage, result)`
-    is called after every stage; `ilqg_settings` go to every stage's `ilqg`."""
+    Needs a task with a state cost (in `demonstration_cost(task)`); `progress(stage,
+    result)` is called after every stage; `ilqg_settings` go to every stage's `ilqg`."""
     from visuomotor.algorithms.ilqg import ilqg
 
-    if not task.cost.state_weights:
+    cost = demonstration_cost(task)
+    if not cost.state_weights:
         raise ValueError(f"task {task.name!r} has no state target to continue on; "
                          f"demonstrations are made for tasks with a state cost (walker)")
     settings = DemonstrationSettings() if settings is None else settings
@@ -98,7 +106,7 @@ def demonstration(task: Task, condition: int, settings: DemonstrationSettings | 
     x0 = np.asarray(agent.reset(condition).x)
     results = []
     for stage, target in enumerate(staged_targets(task, x0, settings.stages)):
-        staged = task.replace(cost=dataclasses.replace(task.cost, state_target=target))
+        staged = task.replace(cost=dataclasses.replace(cost, state_target=target))
         result = ilqg(staged, condition, iterations=settings.iterations,
                       initial_controller=controller, agent=agent,
                       controller_variance=settings.variance, tol=0.0, **ilqg_settings)

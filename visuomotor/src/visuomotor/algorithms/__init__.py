@@ -1,17 +1,30 @@
-"""Learning algorithms: trajectory optimisation only (controllers), BADMM guided policy
-search (controllers and a network policy), iLQG with the true model, and the prior
-methods of the paper's comparison (CEM, RWR, REPS, PILCO; CEM and RWR on networks too)."""
+"""Learning algorithms: trajectory optimisation only (controllers), guided policy search
+(controllers and a network policy: BADMM, mirror descent, dual gradient descent), iLQG
+with the true model, and the prior methods of the paper's comparison (CEM, RWR, REPS,
+PILCO; CEM and RWR on networks too)."""
 
-from visuomotor.algorithms.badmm_gps import BADMMGPS, MDGPS
+from visuomotor.algorithms.badmm_gps import BADMMGPS, MDGPS, DualGradientGPS
 from visuomotor.algorithms.ilqg import ILQGResult, ilqg, ilqg_reference, true_dynamics
 from visuomotor.algorithms.network_search import NetworkPolicySearch
 from visuomotor.algorithms.pilco import PILCO
 from visuomotor.algorithms.policy_search import PolicySearch
 from visuomotor.algorithms.trajectory_only import TrajectoryOptimization, task_cost
 
-__all__ = ["BADMMGPS", "MDGPS", "PILCO", "ILQGResult", "NetworkPolicySearch", "PolicySearch",
-           "TrajectoryOptimization", "ilqg", "ilqg_reference", "make_algorithm", "task_cost",
-           "true_dynamics"]
+__all__ = [
+    "BADMMGPS",
+    "MDGPS",
+    "PILCO",
+    "DualGradientGPS",
+    "ILQGResult",
+    "NetworkPolicySearch",
+    "PolicySearch",
+    "TrajectoryOptimization",
+    "ilqg",
+    "ilqg_reference",
+    "make_algorithm",
+    "task_cost",
+    "true_dynamics",
+]
 
 
 def make_algorithm(config, task) -> TrajectoryOptimization:
@@ -29,7 +42,8 @@ def make_algorithm(config, task) -> TrajectoryOptimization:
         if config.baseline.method == "pilco":
             return PILCO(config, task)
         return PolicySearch(config, task)
-    methods = {"none": TrajectoryOptimization, "badmm": BADMMGPS, "mdgps": MDGPS}
+    methods = {"none": TrajectoryOptimization, "badmm": BADMMGPS, "mdgps": MDGPS,
+               "dgd": DualGradientGPS}
     if config.gps.method not in methods:
         raise ValueError(f"gps.method = {config.gps.method!r}: choose one of "
                          f"{', '.join(methods)}")

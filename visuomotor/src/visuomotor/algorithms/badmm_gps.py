@@ -1,4 +1,5 @@
-"""BADMM guided policy search (Section 4 and Appendix A.1 of the paper).
+"""BADMM guided policy search (Section 4 and Appendix A.1 of the paper), and on the same
+loop mirror descent (`MDGPS`) and dual gradient descent (`DualGradientGPS`, Section 6.1).
 
 One iteration, on top of the controller-only learner's sampling and fitting:
 1. per condition: sample the controller, expand the cost, fit the dynamics (as
@@ -351,3 +352,22 @@ class MDGPS(BADMMGPS):
 
     def _policy_step_duals(self, state: GPSState):
         return None  # its policy step is a plain precision-weighted regression
+
+
+class DualGradientGPS(BADMMGPS):
+    """Guided policy search with the simpler dual gradient descent formulation the paper
+    used for its simulated network results (Section 6.1; Levine & Abbeel 2014): the
+    constraint is KL(p || pi) at every step, with one multiplier nu_t per step and no
+    multiplier on the actions' means (lambda stays 0). The trajectory step is BADMM's
+    with lambda = 0 (min E_p[c] + nu_t KL_t(p || pi) under the bound on KL(p || p_prev));
+    the policy step minimises sum nu_t KL(pi || p_t) (`gps.controller_pairs` with the
+    duals: weights nu_t P_t); the dual step is gradient ascent on the multipliers,
+    nu_t <- max(0, nu_t + `[gps] dgd_step` KL_t(p || pi)) (the authors' code's
+    "standard DGD step", its default step 10)."""
+
+    def _update_duals(self, state: GPSState, c: int, x, result) -> None:
+        cs, (lam, nu) = state.conditions[c], state.duals[c]
+        kl = trajopt.controller_kl_per_step(cs.controller, self._linearize(state, c, x),
+                                            result.mu, result.sigma)
+        state.duals[c] = (lam, jnp.maximum(nu + self.config.gps.dgd_step * kl, 0.0))
+

@@ -108,6 +108,10 @@ class Task:
     target_offsets: tuple[tuple[float, float, float], ...] = ()
     success_threshold: float = 0.1  # tip-to-hole-bottom distance for success
     cost: CostParams = field(default_factory=CostParams)
+    #: The cost a demonstration is made on (`visuomotor.demonstrations`; None: `cost`).
+    #: The paper's walker demonstration came from elsewhere and its cost is not the
+    #: task's: ours is iLQG's, on a cost that also holds the torso up.
+    demonstration_cost: CostParams | None = None
     camera: str = "view"
     #: "mujoco": the model's own fluid (its density and viscosity); "resistive": linear
     #: drag on `drag_bodies`, `drag_normal` across a link and `drag_tangent` along it (N s/m
@@ -456,11 +460,16 @@ SWIMMER_GOAL_DISTANCE = 2.0  # the paper's bar: at least 2 m in the 20 s
 # the held-out starts are curled differently.
 SWIMMER_INIT_JOINTS = ((0.3, -0.3), (-0.3, 0.3))
 SWIMMER_TEST_INIT_JOINTS = ((0.2, -0.4), (-0.4, 0.1))
-# The resistive fluid (N s/m per metre of link): a link crossing it at 1 m/s feels 30 N,
-# at 0.1 m/s 3 N; along its length a tenth of that. (MuJoCo's water, quadratic: 43 and
-# 0.43 N across, 24 and 0.24 N along: 1.8x, and 100x weaker at a tenth of the speed.)
-SWIMMER_DRAG_NORMAL = 30.0
-SWIMMER_DRAG_TANGENT = 3.0
+# The fluid: linear anisotropic (resistive-force) drag, as the classic swimmer the
+# paper's descends from (Coulom 2002; RLPy): normal 7.5 and tangential 0.3 N s/m per
+# metre on 1 kg, 1 m links, i.e. 25:1 and a drag-to-mass ratio of 7.5 per second. Our
+# links are 1 m and 8.38 kg (capsules of water's density), so the same time constants
+# take 7.5 x 8.38 across a link and a 25th of that along it. (Until 2026-12-21: MuJoCo's
+# quadratic water by default, and a resistive option at 30 / 3, i.e. 10:1 and 3.6 per
+# second; MuJoCo's water stays as the task option fluid = "mujoco".)
+SWIMMER_LINK_MASS = 8.37758  # kg, what MuJoCo computes for each link
+SWIMMER_DRAG_NORMAL = 7.5 * SWIMMER_LINK_MASS
+SWIMMER_DRAG_TANGENT = SWIMMER_DRAG_NORMAL / 25.0
 
 
 def _state_cost(x_dim: int, wu: float, terms: dict[int, tuple[float, float]]) -> CostParams:
@@ -495,18 +504,20 @@ def swimmer() -> Task:
                                                          strict=True)),
         ee_sites=("nose",),
         goal_distance=SWIMMER_GOAL_DISTANCE,
-        # task option fluid = "resistive": linear drag, 10x harder across a link than
-        # along it, in place of MuJoCo's quadratic ellipsoid drag (docs/benchmarks.md)
+        # linear drag, 25x harder across a link than along it (task option fluid =
+        # "mujoco": MuJoCo's quadratic ellipsoid drag instead; docs/benchmarks.md)
+        fluid="resistive",
         drag_bodies=("head", "middle", "tail"),
         drag_normal=SWIMMER_DRAG_NORMAL,
         drag_tangent=SWIMMER_DRAG_TANGENT,
         # wv = 1 on qvel[0], the head's x velocity
         cost=_state_cost(10, wu=2e-5, terms={5: (1.0, SWIMMER_TARGET_SPEED)}),
         description=(
-            "Three-link swimmer in a viscous fluid (MuJoCo's ellipsoid fluid model, or with"
-            " fluid = 'resistive' linear drag 10x larger across the links), two driven"
-            " joints. dX 10, dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2)^2,"
-            " wu 2e-5, wv 1; goal: at least 2 m along +x."
+            "Three-link swimmer in a viscous fluid (linear drag 25x larger across the links"
+            " than along them, 7.5 per second per unit mass, as the classic swimmer; or"
+            " with fluid = 'mujoco' MuJoCo's ellipsoid model), two driven joints. dX 10,"
+            " dU 2, 20 s at 20 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2)^2, wu 2e-5, wv 1;"
+            " goal: at least 2 m along +x."
         ),
     )
 
@@ -558,11 +569,16 @@ def _standing(pitch=0.0, hip_left=0.0, hip_right=0.0):
 
 
 def walker() -> Task:
+    # The paper's cost (Appendix B.1): 1/2 wu |u|^2 + 1/2 wv (v_x - 2.1)^2 +
+    # 1/2 wh (p_y - 1.1)^2, wu 1e-4, wv 1, wh 1.
     cost = _state_cost(18, wu=1e-4, terms={
         9: (1.0, WALKER_TARGET_SPEED),  # wv: qvel[0], forward speed
-        1: (100.0, WALKER_TARGET_HEIGHT),  # wh: qpos[1], root height
-        2: (10.0, 0.0),  # the torso upright: without it the optimum lurches
+        1: (1.0, WALKER_TARGET_HEIGHT),  # wh: qpos[1], root height
     })
+    # The demonstration's (iLQG's) cost: on the paper's, iLQG's optimum lurches forward
+    # and falls; holding the root height (100) and the torso upright (10) it walks.
+    demonstration_cost = _state_cost(18, wu=1e-4, terms={
+        9: (1.0, WALKER_TARGET_SPEED), 1: (100.0, WALKER_TARGET_HEIGHT), 2: (10.0, 0.0)})
     tests = (  # leaning, stepping or pushed starts, none seen in training
         Condition(init_qpos=_standing(pitch=0.02)),
         Condition(init_qpos=_standing(pitch=-0.02)),
@@ -583,11 +599,13 @@ def walker() -> Task:
         goal_distance=5.0,  # 5 s: an average of 1 m/s, half the target speed
         fall_height=0.7,
         cost=cost,
+        demonstration_cost=demonstration_cost,
         description=(
             "Planar 7-link biped (torso, thighs, shins, feet), six driven joints. dX 18,"
             " dU 6, 5 s at 100 Hz; cost 1/2 wu |u|^2 + 1/2 wv (v_x - 2.1)^2 + 1/2 wh"
-            " (z - 1.1)^2 (wu 1e-4, wv 1, wh 100) + 1/2 10 pitch^2; starts standing;"
-            " fallen below a root height of 0.7 m."
+            " (z - 1.1)^2 (wu 1e-4, wv 1, wh 1, the paper's); its demonstration is made"
+            " with wh 100 and 1/2 10 pitch^2; starts standing; fallen below a root height"
+            " of 0.7 m."
         ),
     )
 
