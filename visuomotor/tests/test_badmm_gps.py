@@ -152,11 +152,11 @@ def test_dual_gradient_descent_gps_moves_nu_by_the_kl_and_keeps_lambda_zero():
     seen = {}
     original = algorithm._update_duals
 
-    def spy(state, c, x, result):
+    def spy(state, c, x, result, update_nu=True):
         seen[c] = trajopt.controller_kl_per_step(
             state.conditions[c].controller, algorithm._linearize(state, c, x), result.mu,
             result.sigma)
-        original(state, c, x, result)
+        original(state, c, x, result, update_nu)
 
     algorithm._update_duals = spy
     metrics = algorithm.iterate(state)
@@ -165,3 +165,31 @@ def test_dual_gradient_descent_gps_moves_nu_by_the_kl_and_keeps_lambda_zero():
         np.testing.assert_allclose(nu, jnp.maximum(nu0[c] + 3.0 * seen[c], 0.0), rtol=1e-12)
     assert all(med > 0.01 for med in metrics["nu_median"])
     algorithm.close()
+
+
+def test_the_policy_step_replays_the_last_iterations_samples():
+    """`[gps] policy_replay = 1`: from the second iteration the policy step trains on this
+    and the previous iteration's samples (targets from the current controllers), once
+    per iteration however many inner iterations there are."""
+    from visuomotor import envs
+    from visuomotor.algorithms import make_algorithm
+
+    config = from_dict({"name": "replay", "task": "peg2d", "task_options": {"short": 20},
+                        "algorithm": {"iterations": 3, "samples_per_condition": 3},
+                        "gps": {"method": "badmm", "train_steps": 50, "policy_replay": 1,
+                                "inner_iterations": 2}})
+    algorithm = make_algorithm(config, envs.make("peg2d", short=20))
+    state = algorithm.initial_state()
+    sizes = []
+    original = algorithm._policy_step
+    algorithm._policy_step = lambda st, samples: (
+        sizes.append([x.shape[0] for x, _ in samples]), original(st, samples))[1]
+    for _ in range(3):
+        algorithm.iterate(state)
+    assert sizes == [[3] * 4] * 2 + [[6] * 4] * 4
+    assert [r[0] for r in state.replay[0]] == [1, 2]
+    algorithm.close()
+    with pytest.raises(ValueError, match="policy_replay"):
+        make_algorithm(from_dict({"name": "x", "task": "peg2d", "task_options": {"short": 20},
+                                  "gps": {"method": "badmm", "policy_replay": -1}}),
+                       envs.make("peg2d", short=20))

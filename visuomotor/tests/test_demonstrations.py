@@ -54,3 +54,23 @@ def test_a_short_demonstration_stands_and_reproduces_its_trajectory():
     out = rollout(task.make_agent(), controller_policy(ctrl, np.zeros((task.T, task.dU))), 0)
     np.testing.assert_allclose(out.X, results[-1].trajectory.x, atol=1e-6)
     assert out.X[:, 1].min() > task.fall_height  # still up after a second
+
+
+def test_a_cached_demonstration_is_made_once_and_keyed_on_its_settings(tmp_path, monkeypatch):
+    from visuomotor.demonstrations import CACHE_ENV, cached_demonstration
+
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    task = envs.make("walker", short=20)
+    settings = DemonstrationSettings(stages=1, iterations=2)
+    first = cached_demonstration(task, 0, settings)
+    files = sorted(tmp_path.iterdir())
+    assert len(files) == 1 and files[0].name.startswith("walker-0-")
+    again = cached_demonstration(task, 0, settings)
+    np.testing.assert_array_equal(again.K, first.K)
+    np.testing.assert_array_equal(again.k, first.k)
+    cached_demonstration(task, 0, DemonstrationSettings(stages=1, iterations=2,
+                                                        track_position=10.0))
+    assert len(list(tmp_path.iterdir())) == 2  # other settings, another demonstration
+    monkeypatch.setenv(CACHE_ENV, "off")
+    cached_demonstration(task, 0, settings)
+    assert len(list(tmp_path.iterdir())) == 2

@@ -69,6 +69,9 @@ class InitialControllerConfig:
     demonstration: bool = False
     demonstration_stages: int = 3
     demonstration_iterations: int = 30
+    #: The stabilising feedback's weight on the joint positions it tracks (its tracking
+    #: LQR's; `DemonstrationSettings.track_position`): lower is softer feedback.
+    demonstration_track_position: float = 100.0
     #: Start from another run's last iteration instead (its folder, e.g.
     #: "runs/cube_full_state"): its controllers, their step sizes and dynamics priors,
     #: one per condition (the visuomotor pipeline's end-to-end phase continues the
@@ -113,6 +116,10 @@ class GPSConfig:
     #: Dual gradient descent ("dgd"): nu_t += dgd_step * KL_t(p || pi) per dual step
     #: (the authors' code's lg_step default).
     dgd_step: float = 10.0
+    #: Earlier iterations whose samples the policy step trains on as well (their targets:
+    #: the current controllers at their states; JMLR 4.3 recommends it); 0: this
+    #: iteration's alone.
+    policy_replay: int = 0
     #: BADMM's trajectory, policy and dual steps repeated on each iteration's samples
     #: (the authors' code: 4 for BADMM; mirror descent takes 1).
     inner_iterations: int = 1

@@ -22,7 +22,11 @@ one or two of the first five samples still fall. The covariance is
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -143,3 +147,38 @@ def stabilise(task: Task, condition: int, x_bar: np.ndarray, u_bar: np.ndarray,
     k = u_bar - np.einsum("tux,tx->tu", K, x_bar)  # exactly u_bar on the nominal
     cov = np.broadcast_to(settings.variance * np.eye(dU), (T, dU, dU))
     return LinearGaussianController.from_covariance(K, k, cov)
+
+
+#: Where `cached_demonstration` keeps its controllers (`off`: no cache).
+CACHE_ENV = "VISUOMOTOR_DEMONSTRATION_CACHE"
+
+
+def cached_demonstration(task: Task, condition: int, settings: DemonstrationSettings,
+                         agent=None) -> LinearGaussianController:
+    """`demonstration(...)`'s controller, kept on disk: iLQG with the true model is
+    deterministic and takes minutes (the walker's 18 on one core), and every seed of an
+    experiment starts from the same one. The key hashes the task (its whole definition),
+    the condition, the settings, the MJCF model and the source of the code that makes it,
+    so any change makes a new one. Where: `$VISUOMOTOR_DEMONSTRATION_CACHE`, else
+    `~/.cache/visuomotor/demonstrations`; "off" always computes."""
+    where = os.environ.get(CACHE_ENV, "")
+    if where == "off":
+        return demonstration(task, condition, settings, agent=agent)[0]
+    ilqg_module = importlib.import_module("visuomotor.algorithms.ilqg")
+    digest = hashlib.sha256()
+    for part in (repr(task), str(condition), repr(settings), task.model_path.read_text(),
+                 Path(__file__).read_text(), Path(ilqg_module.__file__).read_text()):
+        digest.update(part.encode())
+    base = Path(where) if where else (Path(os.environ.get("XDG_CACHE_HOME")
+                                           or Path.home() / ".cache")
+                                      / "visuomotor" / "demonstrations")
+    path = base / f"{task.name}-{condition}-{digest.hexdigest()[:20]}.npz"
+    if path.is_file():
+        return LinearGaussianController.load(path)
+    controller = demonstration(task, condition, settings, agent=agent)[0]
+    base.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(f".{os.getpid()}.npz")  # whole files only, under races
+    controller.save(partial)
+    partial.replace(path)
+    return controller
+

@@ -73,6 +73,9 @@ class GPSState(TrainingState):
     #: Mirror descent, per condition: the linearised network its last trajectory step
     #: was bounded to (for the step-size rule).
     last_anchors: list | None = None
+    #: Per condition: (iteration, states, observations) of the recent iterations' samples
+    #: the policy step trains on (`[gps] policy_replay`), oldest first.
+    replay: list[list[tuple[int, Any, Any]]] | None = None
 
 
 class BADMMGPS(TrajectoryOptimization):
@@ -87,6 +90,9 @@ class BADMMGPS(TrajectoryOptimization):
             raise ValueError(f"gps.policy_prior must be 'gmm' or 'none', not {g.policy_prior!r}")
         if g.inner_iterations < 1:
             raise ValueError(f"gps.inner_iterations = {g.inner_iterations}: use 1 or more")
+        if g.policy_replay < 0:
+            raise ValueError(f"gps.policy_replay = {g.policy_replay}: use 0 (this "
+                             "iteration's samples alone) or more")
         self.inputs = policy_inputs(config, task)
         self.training = TrainingSettings(steps=g.train_steps, batch_size=g.batch_size,
                                          learning_rate=g.learning_rate,
@@ -164,7 +170,8 @@ class BADMMGPS(TrajectoryOptimization):
             samples.append(batch)
             record["distance"].append(self._final_distance(c, batch))
 
-        for _ in range(self.config.gps.inner_iterations):
+        inner_iterations = self.config.gps.inner_iterations
+        for inner in range(inner_iterations):
             results = []
             for c, (x, expansion, dynamics, initial, anchor, epsilon) in enumerate(fits):
                 cs = state.conditions[c]
@@ -182,10 +189,11 @@ class BADMMGPS(TrajectoryOptimization):
                 results.append(result)
 
             t = time.perf_counter()
-            losses = self._policy_step(state, samples)
+            losses = self._policy_step(state, self._policy_samples(state, samples))
             for c, result in enumerate(results):
-                if result is not None:
-                    self._update_duals(state, c, fits[c][0], result)
+                if result is not None:  # nu only in the last (as the authors' code)
+                    self._update_duals(state, c, fits[c][0], result,
+                                       update_nu=inner == inner_iterations - 1)
             timings["policy"] += time.perf_counter() - t
         record["kl"] = [float("nan") if r is None else float(r.kl) for r in results]
         record["eta"] = [cs.eta for cs in state.conditions]
@@ -237,9 +245,11 @@ class BADMMGPS(TrajectoryOptimization):
         return trajopt.optimize_augmented(cost, dynamics, initial, anchor, epsilon,
                                           cs.eta, nu)
 
-    def _update_duals(self, state: GPSState, c: int, x, result) -> None:
-        """BADMM's dual step and nu schedule, from the new controller's marginals and the
-        network (just trained) linearised around the condition's samples."""
+    def _update_duals(self, state: GPSState, c: int, x, result, update_nu: bool = True,
+                      ) -> None:
+        """BADMM's dual step and (if `update_nu`) the nu schedule, from the new
+        controller's marginals and the network (just trained) linearised around the
+        condition's samples."""
         cs, (lam, nu) = state.conditions[c], state.duals[c]
         linear_policy = self._linearize(state, c, x)
         d_x = self.task.dX
@@ -249,7 +259,8 @@ class BADMMGPS(TrajectoryOptimization):
         kl = trajopt.controller_kl_per_step(cs.controller, linear_policy, result.mu,
                                             result.sigma)
         state.duals[c] = (gps.dual_step(lam, nu, controller_mean, policy_mean,
-                                        self.config.gps.alpha), gps.update_nu(nu, kl))
+                                        self.config.gps.alpha),
+                          gps.update_nu(nu, kl) if update_nu else nu)
 
     def _linearize(self, state: GPSState, c: int, x: jax.Array):
         """The network as a linear-Gaussian controller around condition c's samples x,
@@ -285,16 +296,38 @@ class BADMMGPS(TrajectoryOptimization):
             niw = prior.step_priors(x, mean)
         return gps.linearize_policy(x, mean, policy.cov.get_value(), prior=niw)
 
+    def _policy_samples(self, state: GPSState, samples) -> list[tuple[Any, Any]]:
+        """Per condition, the (states, observations) the policy step trains on: this
+        iteration's samples, and with `[gps] policy_replay = R` those of the R iterations
+        before (JMLR Section 4.3: the network sees more of the state space; their targets
+        are the current controllers' actions at those states). Called once per inner
+        iteration; the replay advances with the iteration."""
+        keep = self.config.gps.policy_replay
+        current = [(jnp.asarray(b.x), self._observations[c]) for c, b in enumerate(samples)]
+        if keep == 0:
+            return current
+        if state.replay is None:
+            state.replay = [[] for _ in samples]
+        out = []
+        for c, (x, obs) in enumerate(current):
+            recent = state.replay[c]
+            if not recent or recent[-1][0] != state.iteration:  # first inner iteration
+                recent.append((state.iteration, x, obs))
+                del recent[:-(keep + 1)]
+            out.append((jnp.concatenate([r[1] for r in recent]),
+                        jnp.concatenate([r[2] for r in recent])))
+        return out
+
     def _policy_step(self, state: GPSState, samples) -> tuple[float, float]:
         """Fit the network to the minimiser of the policy step's Lagrangian: every
         controller's mean at its samples' states shifted by S_t lambda_t / nu_t, weighted
         by nu_t times the controller's precision (`gps.controller_pairs`), the network
         seeing its observations of those states; set its covariance in closed form.
+        `samples`: per condition (states (N, T, dX), observations (N, T, dO)).
         Returns the weighted loss on all pairs before and after."""
         policy = state.policy
         pairs = gps.controller_pairs([cs.controller for cs in state.conditions],
-                                     [batch.x for batch in samples],
-                                     [self._observations[c] for c in range(len(samples))],
+                                     [x for x, _ in samples], [o for _, o in samples],
                                      duals=self._policy_step_duals(state))
         before = dataset_loss(policy, *pairs) if bool(policy.normalized.get_value()) \
             else float("nan")  # (a first fit sets the normalisation: no "before" yet)
@@ -347,7 +380,8 @@ class MDGPS(BADMMGPS):
             state.last_anchors[c] = anchor
         return trajopt.optimize(expansion, dynamics, initial, anchor, epsilon, cs.eta)
 
-    def _update_duals(self, state: GPSState, c: int, x, result) -> None:
+    def _update_duals(self, state: GPSState, c: int, x, result, update_nu: bool = True,
+                      ) -> None:
         pass  # mirror descent has no duals
 
     def _policy_step_duals(self, state: GPSState):
@@ -365,7 +399,10 @@ class DualGradientGPS(BADMMGPS):
     nu_t <- max(0, nu_t + `[gps] dgd_step` KL_t(p || pi)) (the authors' code's
     "standard DGD step", its default step 10)."""
 
-    def _update_duals(self, state: GPSState, c: int, x, result) -> None:
+    def _update_duals(self, state: GPSState, c: int, x, result, update_nu: bool = True,
+                      ) -> None:
+        if not update_nu:
+            return  # its only duals are the nu_t
         cs, (lam, nu) = state.conditions[c], state.duals[c]
         kl = trajopt.controller_kl_per_step(cs.controller, self._linearize(state, c, x),
                                             result.mu, result.sigma)

@@ -218,14 +218,14 @@ class TrajectoryOptimization:
 
     def _demonstration(self, c: int) -> LinearGaussianController:
         """Condition c's demonstration (iLQG by continuation, `visuomotor.demonstrations`)."""
-        from visuomotor.demonstrations import DemonstrationSettings, demonstration
+        from visuomotor.demonstrations import DemonstrationSettings, cached_demonstration
 
         ic = self.config.initial_controller
         settings = DemonstrationSettings(stages=ic.demonstration_stages,
                                          iterations=ic.demonstration_iterations,
+                                         track_position=ic.demonstration_track_position,
                                          variance=ic.initial_variance)
-        controller, _ = demonstration(self.task, c, settings, agent=self.agent)
-        return controller
+        return cached_demonstration(self.task, c, settings, agent=self.agent)
 
     #: The stages of an iteration, timed separately in `iterate`'s metrics["seconds"].
     STAGES = ("sampling", "cost", "gmm", "dynamics", "trajopt")
