@@ -20,8 +20,19 @@ test: sync lint test-rust test-python  ## set up and run every test (what CI run
 test-rust:
 	cargo test --manifest-path $(CARGO_MANIFEST) --workspace --quiet
 
+# The two products' suites share nothing (capeval alone uses PostgreSQL, METEOR's cache and
+# Java; visuomotor alone MuJoCo, JAX and Ray), so they run at once, one pytest each, on
+# the 2 cores: visuomotor's streams, capeval's is printed when both are done.
 test-python:
-	MUJOCO_GL=egl $(UV) run --no-sync pytest
+	@mkdir -p test-artifacts
+	@MUJOCO_GL=egl $(UV) run --no-sync pytest capeval/tests > test-artifacts/pytest-capeval.log 2>&1 & \
+	capeval=$$!; \
+	MUJOCO_GL=egl $(UV) run --no-sync pytest visuomotor/tests; visuomotor=$$?; \
+	wait $$capeval; capeval_status=$$?; \
+	echo "===== capeval tests (also in test-artifacts/pytest-capeval.log) ====="; \
+	cat test-artifacts/pytest-capeval.log; \
+	echo "visuomotor tests: exit $$visuomotor; capeval tests: exit $$capeval_status"; \
+	exit $$(( visuomotor || capeval_status ))
 
 lint: sync  ## ruff over both products
 	$(UV) run --no-sync ruff check capeval visuomotor
