@@ -214,14 +214,8 @@ class BADMMGPS(TrajectoryOptimization):
         the new controller to the trained network (linearised around the condition's
         samples, under the controller's marginals; NaN after a failed step), the mean and
         median nu_t (BADMM), and the trace of the network's covariance."""
-        kls = []
-        for c, result in enumerate(results):
-            if result is None:
-                kls.append(float("nan"))
-                continue
-            linear_policy = self._linearize(state, c, fits[c][0])
-            kls.append(float(jnp.sum(trajopt.controller_kl_per_step(
-                state.conditions[c].controller, linear_policy, result.mu, result.sigma))))
+        kls = [float("nan") if result is None else self._kl_to_policy(state, c, fits[c][0], result)
+               for c, result in enumerate(results)]
         out = {"kl_to_policy": kls,
                "policy_cov_trace": float(jnp.trace(state.policy.cov.get_value()))}
         duals = self._policy_step_duals(state)
@@ -233,6 +227,13 @@ class BADMMGPS(TrajectoryOptimization):
     def _step_bound(self, state: GPSState, c: int, expansion, dynamics, initial, x) -> float:
         """The trajectory step's KL bound epsilon (the controllers' step-size rule)."""
         return self._epsilon(state.conditions[c], expansion, dynamics, initial)
+
+    def _kl_to_policy(self, state: GPSState, c: int, x, result) -> float:
+        """KL(p || pi) of condition c's new controller to the trained network linearised
+        around its samples x (cached: BADMM's dual step has just linearised it)."""
+        return float(jnp.sum(trajopt.controller_kl_per_step(
+            state.conditions[c].controller, self._linearize(state, c, x), result.mu,
+            result.sigma)))
 
     def _trajectory_step(self, state: GPSState, c: int, expansion, dynamics, initial, x,
                          anchor, epsilon: float):
@@ -383,6 +384,13 @@ class MDGPS(BADMMGPS):
     def _update_duals(self, state: GPSState, c: int, x, result, update_nu: bool = True,
                       ) -> None:
         pass  # mirror descent has no duals
+
+    def _kl_to_policy(self, state: GPSState, c: int, x, result) -> float:
+        """The KL its trajectory step bounded: to the network linearised before this
+        policy step (linearising the new one would cost a GMM fit per condition, 8 % of
+        an iteration on arm7_peg); NaN in the first iteration, bounded to the previous
+        controller."""
+        return float(result.kl) if state.policy_steps > 1 else float("nan")
 
     def _policy_step_duals(self, state: GPSState):
         return None  # its policy step is a plain precision-weighted regression
