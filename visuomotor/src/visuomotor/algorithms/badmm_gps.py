@@ -213,7 +213,7 @@ class BADMMGPS(TrajectoryOptimization):
         """What the authors' users watch, per iteration: each condition's KL(p || pi) of
         the new controller to the trained network (linearised around the condition's
         samples, under the controller's marginals; NaN after a failed step), the mean and
-        median nu_t (BADMM), and the trace of the network's covariance."""
+        median nu_t (BADMM, dual gradient descent), and the trace of the network's covariance."""
         kls = [float("nan") if result is None else self._kl_to_policy(state, c, fits[c][0], result)
                for c, result in enumerate(results)]
         out = {"kl_to_policy": kls,
