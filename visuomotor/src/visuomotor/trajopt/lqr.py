@@ -147,7 +147,7 @@ class BackwardResult:
 
 @jax.jit
 def lqr_backward(cost: QuadraticCost, dynamics: LinearDynamics,
-                 value_scale: jax.Array | None = None) -> BackwardResult:
+                 next_value_scale: jax.Array | None = None) -> BackwardResult:
     """Maximum-entropy LQR on a per-step quadratic cost (no KL term; see `backward`).
 
     cost: C (T, n, n), c (T, n); dynamics: F (T, dX, n), f (T, dX) (noise does not change
@@ -155,9 +155,9 @@ def lqr_backward(cost: QuadraticCost, dynamics: LinearDynamics,
     f_t + v_{t+1}), V_T = 0 (so the last step's dynamics are unused). The controller is
     K = -Quu^-1 Qux, k = -Quu^-1 qu, covariance Quu^-1, precision Quu.
 
-    value_scale (T,), optional: step t's costs are in units s_t (each step's cost divided
-    by its own entropy weight), so V_{t+1}, v_{t+1} are multiplied by value_scale[t] =
-    s_{t+1} / s_t before they enter Q_t (see `augmented_cost`; None: all 1).
+    next_value_scale (T,), optional: step t's costs are in units s_t (each step's cost
+    divided by its own entropy weight), so V_{t+1}, v_{t+1} are multiplied by
+    next_value_scale[t] = s_{t+1} / s_t before they enter Q_t (`value_scale`; None: 1).
     """
     dX = dynamics.F.shape[1]
     n = dynamics.F.shape[2]
@@ -183,8 +183,8 @@ def lqr_backward(cost: QuadraticCost, dynamics: LinearDynamics,
         return (Vxx_new, vx_new), out
 
     zeros = (jnp.zeros((dX, dX), cost.C.dtype), jnp.zeros((dX,), cost.C.dtype))
-    scales = (jnp.ones(cost.C.shape[0], cost.C.dtype) if value_scale is None
-              else jnp.asarray(value_scale, cost.C.dtype))
+    scales = (jnp.ones(cost.C.shape[0], cost.C.dtype) if next_value_scale is None
+              else jnp.asarray(next_value_scale, cost.C.dtype))
     _, (K, k, cov, Quu, Vxx, vx, ok) = lax.scan(
         step, zeros, (cost.C, cost.c, dynamics.F, dynamics.f, scales), reverse=True
     )
