@@ -14,8 +14,8 @@ nu/2 (mu - m - S lambda / nu)^T P (mu - m - S lambda / nu) + const. So the netwo
 fitted to the target m + S_t lambda_t / nu_t with the weight nu_t P_t. The covariance's
 part, nu_t/2 [tr(P_t Sigma) - log det Sigma], is least at Sigma^-1 = the nu-weighted mean
 of the P_t (`policy.covariance_from_precisions` of the weights returned here).
-The authors' code shifts the target by -nu_t S_t lambda_t instead, which is not this
-minimiser.
+The authors' code does not divide its shift by nu_t (a to-do in its comments), so it is
+not this minimiser.
 """
 
 from __future__ import annotations
