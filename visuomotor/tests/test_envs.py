@@ -17,6 +17,8 @@ EXPECTED = {
     "peg3d": (12, 6, 6, 800, 0.01),
     "arm7_peg": (26, 7, 12, 100, 0.05),
 }
+
+
 @pytest.fixture(scope="module", params=sorted(EXPECTED))
 def name(request):
     return request.param

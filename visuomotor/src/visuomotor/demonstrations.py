@@ -160,7 +160,10 @@ def cached_demonstration(task: Task, condition: int, settings: DemonstrationSett
     experiment starts from the same one. The key hashes the task (its whole definition),
     the condition, the settings, the MJCF model and the source of the code that makes it,
     so any change makes a new one. Where: `$VISUOMOTOR_DEMONSTRATION_CACHE`, else
-    `~/.cache/visuomotor/demonstrations`; "off" always computes."""
+    `demonstrations/` beside the JAX cache's default (`~/.cache/visuomotor/`); "off"
+    always computes."""
+    from visuomotor import compilation_cache
+
     where = os.environ.get(CACHE_ENV, "")
     if where == "off":
         return demonstration(task, condition, settings, agent=agent)[0]
@@ -169,9 +172,7 @@ def cached_demonstration(task: Task, condition: int, settings: DemonstrationSett
     for part in (repr(task), str(condition), repr(settings), task.model_path.read_text(),
                  Path(__file__).read_text(), Path(ilqg_module.__file__).read_text()):
         digest.update(part.encode())
-    base = Path(where) if where else (Path(os.environ.get("XDG_CACHE_HOME")
-                                           or Path.home() / ".cache")
-                                      / "visuomotor" / "demonstrations")
+    base = Path(where) if where else compilation_cache.default_dir().parent / "demonstrations"
     path = base / f"{task.name}-{condition}-{digest.hexdigest()[:20]}.npz"
     if path.is_file():
         return LinearGaussianController.load(path)
@@ -181,4 +182,3 @@ def cached_demonstration(task: Task, condition: int, settings: DemonstrationSett
     controller.save(partial)
     partial.replace(path)
     return controller
-

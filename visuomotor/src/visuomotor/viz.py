@@ -19,13 +19,13 @@ def _pyplot():
 
 
 #: Per-iteration diagnostics drawn beside the learning curve when a run logged them:
-#: metrics key -> (panel title, log scale).
+#: metrics key -> panel title (a log axis wherever the values are all positive).
 DIAGNOSTICS = {
-    "step_mult": ("step multiplier", True),
-    "exploration_sd": ("sampling controller's action sd", True),
-    "kl_to_policy": ("KL(p || pi) per trajectory", True),
-    "nu_median": ("median nu_t", True),
-    "policy_cov_trace": ("trace of the policy covariance", True),
+    "step_mult": "step multiplier",
+    "exploration_sd": "sampling controller's action sd",
+    "kl_to_policy": "KL(p || pi) per trajectory",
+    "nu_median": "median nu_t",
+    "policy_cov_trace": "trace of the policy covariance",
 }
 
 
@@ -63,15 +63,14 @@ def learning_curve(metrics: list[dict[str, Any]], path: str | Path, title: str =
 
 
 def _diagnostic_panel(ax, metrics: list[dict[str, Any]], key: str) -> None:
-    label, log = DIAGNOSTICS[key]
     samples = [m["samples_per_condition"] for m in metrics]
     values = np.array([np.atleast_1d(np.asarray(m[key], dtype=float)) for m in metrics])
     for c in range(values.shape[1]):
         ax.plot(samples, values[:, c], lw=1, alpha=0.7 if values.shape[1] > 1 else 1.0,
                 color=None if values.shape[1] > 1 else "k")
-    ax.set_title(label, fontsize=9)
+    ax.set_title(DIAGNOSTICS[key], fontsize=9)
     ax.set_xlabel("samples per condition", fontsize=8)
-    if log and np.all(values[np.isfinite(values)] > 0):
+    if np.all(values[np.isfinite(values)] > 0):
         ax.set_yscale("log")
 
 

@@ -415,4 +415,3 @@ class DualGradientGPS(BADMMGPS):
         kl = trajopt.controller_kl_per_step(cs.controller, self._linearize(state, c, x),
                                             result.mu, result.sigma)
         state.duals[c] = (lam, jnp.maximum(nu + self.config.gps.dgd_step * kl, 0.0))
-

@@ -361,4 +361,3 @@ def exploration_sd(controller) -> float:
     over steps and action dimensions of the diagonal of its covariance (a diagnostic:
     where it collapses, the samples stop telling the dynamics fit anything new)."""
     return float(jnp.sqrt(jnp.mean(jnp.diagonal(controller.cov, axis1=-2, axis2=-1))))
-

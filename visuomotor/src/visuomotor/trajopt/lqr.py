@@ -225,6 +225,10 @@ def backward(
     """
     eta0 = jnp.asarray(eta, dtype=cost.C.dtype)
 
+    def solve(eta_try):
+        scale = None if nu is None else value_scale(eta_try, nu).astype(cost.C.dtype)
+        return lqr_backward(augmented_cost(cost, prev, eta_try, nu), dynamics, scale)
+
     # state: (eta of the next try, delta after it, eta of the kept result, kept result);
     # the first try is eta0 itself. One traced pass serves all tries (compile time).
     def cond(state):
@@ -235,10 +239,6 @@ def backward(
         eta_next, delta, _, _ = state
         res = solve(eta_next)
         return eta0 + delta, 2.0 * delta, eta_next, res
-
-    def solve(eta_try):
-        scale = None if nu is None else value_scale(eta_try, nu).astype(cost.C.dtype)
-        return lqr_backward(augmented_cost(cost, prev, eta_try, nu), dynamics, scale)
 
     shapes = jax.eval_shape(lambda: solve(eta0))
     blank = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
