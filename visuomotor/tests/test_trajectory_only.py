@@ -37,16 +37,17 @@ def test_experiment_files_load():
 
 @pytest.mark.slow
 def test_peg2d_inserts_within_a_few_iterations():
-    """The short version of the 2D benchmark: 8 of its 20 iterations (40 samples per
-    condition). The full runs are in docs/benchmarks.md."""
+    """The short version of the README demo: 10 of its 20 iterations (50 samples per
+    condition; with kl_step 0.1 the four conditions first get below 0.1 at iterations
+    4-13 on seeds 0-5). The full runs are in docs/benchmarks.md."""
     config = load_config(EXPERIMENTS / "peg2d.toml")
     algorithm = TrajectoryOptimization(config, envs.make(config.task, **config.task_options))
     state = algorithm.initial_state()
-    distances = np.array([algorithm.iterate(state)["distance"] for _ in range(8)])
+    distances = np.array([algorithm.iterate(state)["distance"] for _ in range(10)])
     means = distances.mean(axis=1)
     assert min(means[-3:]) < 0.4 * means[0], means
     inserted = (distances < 0.1).any(axis=0)  # per condition: below 0.1 at some iteration
-    assert inserted.sum() >= 3, distances.round(3)
+    assert inserted.sum() >= 2, distances.round(3)
 
 
 def test_the_true_model_ablation_linearises_mujoco_around_the_samples_mean():
