@@ -49,7 +49,7 @@ def main() -> None:
     algorithm = TrajectoryOptimization(from_dict({"name": "bench", "task": "arm7_peg"}), task)
     controllers = [cs.controller for cs in algorithm.initial_state().conditions]
     key = jax.random.PRNGKey(0)
-    serial, serial_batches = _time_sampling(SerialSampler(task.make_agent()), controllers,
+    serial, serial_batches = _time_sampling(SerialSampler(envs.make_agent(task)), controllers,
                                             args.samples, key)
     start = time.perf_counter()
     with RaySampler(task, args.workers) as ray_sampler:

@@ -75,7 +75,7 @@ def main() -> None:
     rows = []
     for fluid in ("mujoco", "resistive"):
         task = envs.make("swimmer", fluid=fluid)
-        agent = task.make_agent()
+        agent = envs.make_agent(task)
         slow, fast = link_drag(agent, 0.1), link_drag(agent, 1.0)
         seconds = rollout_seconds(agent)
         result = ilqg(task, 0, iterations=args.iterations, agent=agent, tol=0.0)

@@ -23,7 +23,8 @@ import numpy as np
 
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.demonstrations import DemonstrationSettings, demonstration, stabilise
-from visuomotor.envs.tasks import walker
+from visuomotor.envs import make_agent
+from visuomotor.envs.walker import walker
 from visuomotor.sampling import sample
 
 
@@ -38,7 +39,7 @@ def main() -> None:
     args = parser.parse_args()
 
     task = walker()
-    agent = task.make_agent()
+    agent = make_agent(task)
     start = time.perf_counter()
     settings = DemonstrationSettings(stages=3, iterations=30)
     _, results = demonstration(task, 0, settings, agent=agent)

@@ -21,7 +21,8 @@ import numpy as np
 from visuomotor.algorithms.badmm_gps import BADMMGPS
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.demonstrations import DemonstrationSettings, demonstration
-from visuomotor.envs.tasks import walker
+from visuomotor.envs import make_agent
+from visuomotor.envs.walker import walker
 from visuomotor.gps import PolicyInputs
 from visuomotor.policy import GaussianPolicy, TrainingSettings, fit
 from visuomotor.sampling import sample
@@ -39,7 +40,7 @@ def main() -> None:
     args = parser.parse_args()
 
     task = walker()
-    agent = task.make_agent()
+    agent = make_agent(task)
     start = time.perf_counter()
     settings = DemonstrationSettings(stages=3, iterations=30,
                                      track_position=args.track_position)
@@ -67,7 +68,7 @@ def main() -> None:
     print(f"network {args.hidden}: loss {losses[:50].mean():.3g} -> {losses[-200:].mean():.3g}")
     test = task.test_split()
     for name, split in (("training start", task), ("held-out starts", test)):
-        split_agent = split.make_agent()
+        split_agent = make_agent(split)
         outcomes = []
         for c in range(split.num_conditions):
             obs = BADMMGPS._network_alone(policy, split_agent, c, PolicyInputs())

@@ -124,7 +124,7 @@ def test_the_held_out_distances_are_to_the_held_out_holes():
     metrics = algorithm.iterate(state)
     algorithm.close()
     test_task = envs.make("peg2d", short=30, split="test")
-    agent = test_task.make_agent()
+    agent = envs.make_agent(test_task)
     graphdef, params = nnx.split(state.policy)
     for c in range(test_task.num_conditions):
         out = rollout(agent, lambda t, obs: np.asarray(

@@ -29,8 +29,8 @@ def task():
 
 @pytest.fixture(scope="module")
 def agents(task):
-    train = task.make_agent(image_size=SIZE)
-    test = task.test_split().make_agent(image_size=SIZE)
+    train = envs.make_agent(task, image_size=SIZE)
+    test = envs.make_agent(task.test_split(), image_size=SIZE)
     yield train, test
     train.close()
     test.close()
@@ -55,7 +55,7 @@ def test_sizes_and_the_nine_training_positions_over_16_by_10_cm(task):
             assert c.hole_pos in {tuple(h) for h in holes}  # distractors at training spots
 
 
-def test_the_cost_is_the_papers_l2_plus_log(task):
+def test_the_cost_is_the_papers_l2_plus_log(task, numpy_step_cost):
     c = task.cost
     assert (c.penalty, c.l2, c.log, c.wu) == ("log", 1e-3, 1.0, 2e-2)
     rng = np.random.default_rng(0)
@@ -63,7 +63,7 @@ def test_the_cost_is_the_papers_l2_plus_log(task):
     u = rng.normal(size=task.dU)
     d = task.ee_weights() * (ee - task.target(3))
     expected = 1e-3 * d @ d + np.log(1e-5 + d @ d) + 1e-2 * u @ u
-    assert task.step_cost(ee, u, 3) == pytest.approx(expected, rel=1e-12)
+    assert numpy_step_cost(task, ee, u, 3) == pytest.approx(expected, rel=1e-12)
     # The JAX cost the trajectory optimiser differentiates agrees with the reference.
     from visuomotor.costs import CostInputs
 
@@ -113,7 +113,7 @@ def test_images_are_deterministic_for_a_fixed_state(task, agents):
     train.set_state(q + 0.3, np.zeros(7))  # render something else in between
     again = train.set_state(q, np.zeros(7)).image
     np.testing.assert_array_equal(first, again)
-    other = task.make_agent(image_size=SIZE)  # and in a fresh simulator
+    other = envs.make_agent(task, image_size=SIZE)  # and in a fresh simulator
     other.reset(4)
     np.testing.assert_array_equal(other.set_state(q, np.zeros(7)).image, first)
     other.close()
@@ -143,7 +143,7 @@ def test_distractor_scenes_change_the_images_not_the_physics(task, agents):
 def test_an_unknown_scene_is_refused(task):
     bad = task.replace(conditions=(task.conditions[0].__class__(
         init_qpos=task.conditions[0].init_qpos, scene="foggy"),))
-    agent = bad.make_agent()
+    agent = envs.make_agent(bad)
     with pytest.raises(ValueError, match="scene 'foggy': choose one of plain, clutter"):
         agent.reset(0)
     agent.close()

@@ -21,7 +21,7 @@ from visuomotor.sampling import controller_policy
 
 def test_the_targets_move_from_holding_the_start_to_the_task_target():
     task = envs.make("walker")
-    x0 = task.make_agent().reset(0).x
+    x0 = envs.make_agent(task).reset(0).x
     targets = np.asarray(staged_targets(task, x0, 3))
     assert targets.shape == (4, 18)
     assert targets[0, 9] == 0.0 and targets[0, 1] == pytest.approx(1.2)  # stand still
@@ -34,7 +34,7 @@ def test_the_targets_move_from_holding_the_start_to_the_task_target():
 def test_the_holding_controller_is_pd_toward_the_start():
     task = envs.make("walker", short=True)
     ctrl = holding_controller(task, 0, 100.0, 10.0)
-    x0 = task.make_agent().reset(0).x
+    x0 = envs.make_agent(task).reset(0).x
     u = np.asarray(ctrl.K[0]) @ x0 + np.asarray(ctrl.k[0])
     np.testing.assert_allclose(u, 0.0, atol=1e-9)  # at the start pose: no torque
     x = x0.copy()
@@ -51,7 +51,7 @@ def test_a_short_demonstration_stands_and_reproduces_its_trajectory():
                                   progress=lambda s, r: stages.append(s))
     assert stages == [0, 1] and len(results) == 2
     assert results[0].costs[-1] < results[0].costs[0]
-    out = rollout(task.make_agent(), controller_policy(ctrl, np.zeros((task.T, task.dU))), 0)
+    out = rollout(envs.make_agent(task), controller_policy(ctrl, np.zeros((task.T, task.dU))), 0)
     np.testing.assert_allclose(out.X, results[-1].trajectory.x, atol=1e-6)
     assert out.X[:, 1].min() > task.fall_height  # still up after a second
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from visuomotor import envs
-from visuomotor.envs import Agent, Observation, rollout, tasks
+from visuomotor.envs import Agent, Observation, peg, rollout
 
 EXPECTED = {
     # name: (dX, dU, dE, T, dt)
@@ -26,7 +26,7 @@ def name(request):
 
 @pytest.fixture(scope="module")
 def agent(name):
-    return envs.make(name, short=True).make_agent()
+    return envs.make_agent(envs.make(name, short=True))
 
 
 def test_registry_lists_the_paper_tasks_with_their_sizes():
@@ -46,6 +46,31 @@ def test_registry_lists_the_paper_tasks_with_their_sizes():
         envs.make("peg2d", not_a_field=1)
 
 
+@pytest.mark.parametrize("name", envs.names())
+def test_every_registered_task_resets_and_steps(name):
+    """Every task the registry lists builds, resets on each of its training and held-out
+    conditions to its own initial state, and steps with shapes that match its sizes."""
+    task = envs.make(name, short=3)
+    splits = [task] + ([task.test_split()] if task.test_conditions else [])
+    for split in splits:
+        agent = envs.make_agent(split)
+        for c in range(split.num_conditions):
+            obs = agent.reset(c)
+            assert obs.x.shape == (task.dX,) and obs.ee.shape == (task.dE,)
+            assert np.allclose(obs.x[:task.nq], split.conditions[c].init_qpos)
+            for _ in range(task.T):
+                obs = agent.step(np.zeros(task.dU))
+            assert obs.x.shape == (task.dX,) and np.isfinite(obs.x).all()
+            assert np.isfinite(split.distance(obs, c))
+
+
+def test_the_registry_refuses_a_second_task_of_the_same_name():
+    with pytest.raises(ValueError, match="registered twice"):
+        envs.register_task("peg2d")(lambda: envs.make("peg2d"))
+    with pytest.raises(ValueError, match="split"):
+        envs.make("peg2d", split="validation")
+
+
 def test_the_policy_cannot_see_the_hole():
     """The peg tasks' state is the arm's joints alone: every condition, training or
     held-out, starts from the same x, so a network on x must find the hole by feel."""
@@ -53,7 +78,7 @@ def test_the_policy_cannot_see_the_hole():
         task = envs.make(name, short=True)
         starts = []
         for split in (task, task.test_split()):
-            agent = split.make_agent()
+            agent = envs.make_agent(split)
             starts += [agent.reset(c).x for c in range(split.num_conditions)]
         assert len(starts) == 8  # train on 4 holes, test on 4 new ones
         for x in starts[1:]:
@@ -124,7 +149,7 @@ def test_zero_torques_under_gravity(name):
     peg3d, arm7_peg: the arm is gravity compensated and stays put; without compensation
     it falls."""
     for compensated in (True, False):
-        agent = envs.make(name, short=True, gravity_compensation=compensated).make_agent()
+        agent = envs.make_agent(envs.make(name, short=True, gravity_compensation=compensated))
         zeros = np.zeros(agent.action_dim)
         r = rollout(agent, lambda t, obs, zeros=zeros: zeros, condition=0)
         moved = np.abs(r.X[-1, : agent.task.nq] - r.X[0, : agent.task.nq]).max()
@@ -155,7 +180,7 @@ def test_conditions_place_the_hole_and_the_base(name, agent):
         assert len({c.hole_pos for c in task.conditions}) == 1
 
 
-def test_success_is_tip_within_0_1_of_the_hole_bottom(name):
+def test_success_is_tip_within_0_1_of_the_hole_bottom(name, numpy_step_cost):
     task = envs.make(name)
     bottom = task.hole_bottom(2)
 
@@ -172,7 +197,7 @@ def test_success_is_tip_within_0_1_of_the_hole_bottom(name):
     if np.linalg.norm(task.hole_bottom(0) - bottom) > 0.1:  # (arm7_peg: one fixed hole)
         assert not task.success(obs_with_tip(bottom + np.array([0.0, 0.0, 0.05])), condition=0)
     # The cost at the target is the l12 floor sqrt(alpha); torques add 1/2 wu |u|^2.
-    c = task.step_cost(task.target(2), np.ones(task.dU), 2)
+    c = numpy_step_cost(task, task.target(2), np.ones(task.dU), 2)
     assert c == pytest.approx(0.5e-6 * task.dU + np.sqrt(task.cost.alpha))
 
 
@@ -184,7 +209,7 @@ def test_torques_are_clipped_to_the_control_range(agent):
 
 def _renderer_works():
     try:
-        a = envs.make("peg2d", short=True).make_agent()
+        a = envs.make_agent(envs.make("peg2d", short=True))
         a.reset(0)
         a.render(8, 8)
         a.close()
@@ -195,7 +220,7 @@ def _renderer_works():
 
 @pytest.mark.skipif(not _renderer_works(), reason="no offscreen OpenGL (set MUJOCO_GL=egl)")
 def test_rendered_images_are_not_constant(name):
-    agent = envs.make(name, short=True).make_agent(image_size=(64, 64))
+    agent = envs.make_agent(envs.make(name, short=True), image_size=(64, 64))
     obs = agent.reset(0)
     assert obs.image.shape == (64, 64, 3) and obs.image.dtype == np.uint8
     assert obs.image.std() > 5.0
@@ -205,10 +230,10 @@ def test_rendered_images_are_not_constant(name):
 
 
 @pytest.mark.parametrize(("name", "centre", "height"), [
-    ("peg2d", tasks.PEG2D_HOLE_CENTER, 0.45), ("peg3d", tasks.PEG3D_HOLE_CENTER, 0.3)])
+    ("peg2d", peg.PEG2D_HOLE_CENTER, 0.45), ("peg3d", peg.PEG3D_HOLE_CENTER, 0.3)])
 def test_peg_starts_upright_above_the_centre_of_the_hole_region(name, centre, height):
     task = envs.make(name)
-    agent = task.make_agent()
+    agent = envs.make_agent(task)
     table_top = centre[2] + 0.25  # the holes are 0.25 deep
     for c in range(task.num_conditions):
         obs = agent.reset(c)
@@ -218,15 +243,15 @@ def test_peg_starts_upright_above_the_centre_of_the_hole_region(name, centre, he
         np.testing.assert_allclose(base - tip, [0.0, 0.0, task.peg_length], atol=1e-3)
 
 
-@pytest.mark.parametrize(("name", "region"), [("peg2d", tasks.PEG2D_REGION_RADIUS),
-                                              ("peg3d", tasks.PEG3D_REGION_RADIUS)])
+@pytest.mark.parametrize(("name", "region"), [("peg2d", peg.PEG2D_REGION_RADIUS),
+                                              ("peg3d", peg.PEG3D_REGION_RADIUS)])
 def test_peg_holes_lie_in_one_surface_within_the_papers_region(name, region):
     """Appendix B.1: holes at one table height, lateral offsets within the region; the 4
     held-out holes are new ones. peg2d's training holes are equally spaced over 20 cm."""
     task = envs.make(name)
     train = np.array([task.hole_bottom(c) for c in task.conditions])
     test = np.array([task.hole_bottom(c) for c in task.test_conditions])
-    centre = np.asarray(tasks.PEG2D_HOLE_CENTER if name == "peg2d" else tasks.PEG3D_HOLE_CENTER)
+    centre = np.asarray(peg.PEG2D_HOLE_CENTER if name == "peg2d" else peg.PEG3D_HOLE_CENTER)
     holes = np.concatenate([train, test])
     assert len(train) == len(test) == 4
     np.testing.assert_allclose(holes[:, 2], centre[2])

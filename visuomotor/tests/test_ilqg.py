@@ -15,7 +15,7 @@ from visuomotor.algorithms.ilqg import (
 from visuomotor.algorithms.trajectory_only import task_cost
 from visuomotor.costs import CostExpansion
 from visuomotor.dynamics import LinearDynamics
-from visuomotor.envs import make
+from visuomotor.envs import make, make_agent
 
 
 def _random_trajectory(task, agent, steps, seed=0, scale=3.0):
@@ -49,7 +49,7 @@ def _fd_step_jacobian(task, agent, x, u, h=1e-6):
 @pytest.mark.parametrize("name", ["peg2d", "arm7_peg"])
 def test_linearisation_matches_finite_differences_of_step(name):
     task = make(name, short=10)
-    agent = task.make_agent()
+    agent = make_agent(task)
     x, u, x_last = _random_trajectory(task, agent, 4)
     dyn = true_dynamics(task, 0, x, u, agent=agent)
     F, f = np.asarray(dyn.F), np.asarray(dyn.f)
@@ -67,7 +67,7 @@ def test_linearisation_matches_finite_differences_of_step(name):
 
 def test_saturated_control_has_zero_column():
     task = make("peg2d", short=5)
-    agent = task.make_agent()
+    agent = make_agent(task)
     x0 = agent.reset(0).x
     u = np.array([1e3, 0.0])  # far beyond the shoulder's range
     F = np.asarray(true_dynamics(task, 0, x0[None], u[None], agent=agent).F)[0]
@@ -83,7 +83,7 @@ def test_ilqg_peg2d_decreases_cost_and_distance():
     assert np.all(np.diff(costs) < 0)  # every accepted iteration lowers the true cost
     assert r.final_distance < r.distances[0]  # the initial (holding) controller's
     # the returned controller reproduces the final nominal rollout
-    agent = task.make_agent()
+    agent = make_agent(task)
     again = task_rollout(agent, task_cost(task, 0), 0, np.asarray(r.controller.K),
                          np.asarray(r.controller.k))
     assert again.cost == pytest.approx(r.costs[-1], rel=1e-9)

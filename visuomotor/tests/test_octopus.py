@@ -11,7 +11,7 @@ import pytest
 
 from visuomotor import envs
 from visuomotor.envs import octopus_model
-from visuomotor.envs.tasks import ASSETS
+from visuomotor.envs.task import ASSETS
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def task():
 
 @pytest.fixture(scope="module")
 def agent(task):
-    return task.make_agent()
+    return envs.make_agent(task)
 
 
 def test_sizes_and_cost_are_the_papers(task, agent):

@@ -18,7 +18,7 @@ def task():
 
 
 def _controller(task):
-    agent = task.make_agent()
+    agent = envs.make_agent(task)
     x0 = np.asarray(agent.reset(0).x)
     return initial_controller(x0, task.dU, task.T, task.dt,
                               state_order=agent.actuated_state_order())
@@ -27,7 +27,7 @@ def _controller(task):
 def test_ray_and_serial_sampling_agree_bit_for_bit(task):
     controller = _controller(task)
     key = jax.random.PRNGKey(7)
-    serial = SerialSampler(task.make_agent())
+    serial = SerialSampler(envs.make_agent(task))
     with RaySampler(task, workers=2) as ray_sampler:
         for condition in (0, 1):
             a = serial.sample(condition, controller, 5, key)
@@ -89,7 +89,7 @@ def test_sampling_on_an_existing_ray_cluster(task):
     try:
         controller = _controller(task)
         key = jax.random.PRNGKey(3)
-        expected = SerialSampler(task.make_agent()).sample(1, controller, 4, key)
+        expected = SerialSampler(envs.make_agent(task)).sample(1, controller, 4, key)
         with RaySampler(task, workers=2, address=f"127.0.0.1:{port}") as sampler:
             got = sampler.sample(1, controller, 4, key)
         np.testing.assert_array_equal(got.x, expected.x)

@@ -46,7 +46,7 @@ def test_the_full_state_network_sees_the_block_relative_to_the_hole():
     task = envs.make("arm7_cube", **SHORT)
     inputs = policy_inputs(_config("fs", method="badmm", network="full_state"), task)
     assert (inputs.config_dim, inputs.target_points) == (14, 9)
-    obs = task.make_agent().reset(4)
+    obs = envs.make_agent(task).reset(4)
     target = task.target(4)[:9]
     o = inputs.of_observation(obs, target)
     np.testing.assert_allclose(o[14:23], obs.x[14:23] - target)

@@ -102,7 +102,7 @@ def test_the_swimmer_feels_the_classic_swimmers_linear_drag_and_no_mujoco_fluid(
     second per unit of the links' mass (the classic swimmer's time constants)."""
     from visuomotor import envs
 
-    agent = envs.make("swimmer").make_agent()
+    agent = envs.make_agent(envs.make("swimmer"))
     assert agent.model.opt.density == 0.0 and agent.model.opt.viscosity == 0.0
     mass = sum(agent.model.body(b).mass[0] for b in ("head", "middle", "tail"))
     sideways, along = [], []
@@ -115,7 +115,7 @@ def test_the_swimmer_feels_the_classic_swimmers_linear_drag_and_no_mujoco_fluid(
     assert along[1] == pytest.approx(10 * along[0])
     assert sideways[1] / mass == pytest.approx(7.5, rel=1e-4)  # per second, at 1 m/s
     assert sideways[1] / along[1] == pytest.approx(25.0)
-    water = envs.make("swimmer", fluid="mujoco").make_agent()  # the old fluid, as an option
+    water = envs.make_agent(envs.make("swimmer", fluid="mujoco"))  # the old fluid, as an option
     assert water.model.opt.density == 1000.0
     with pytest.raises(ValueError, match="drag_bodies"):
         envs.make("peg2d", fluid="resistive")

@@ -20,7 +20,7 @@ def task():
     return envs.make("swimmer")
 
 
-def test_sizes_and_cost_are_the_papers(task):
+def test_sizes_and_cost_are_the_papers(task, numpy_step_cost):
     assert (task.dX, task.dU, task.T, task.dt) == (10, 2, 400, 0.05)  # 20 s at 20 Hz
     assert task.T * task.dt == pytest.approx(20.0)
     assert task.cost.wu == 2e-5 and task.goal == "travel" and task.goal_distance == 2.0
@@ -33,7 +33,7 @@ def test_sizes_and_cost_are_the_papers(task):
     values = np.asarray(cost.value(inputs))
     expected = 0.5 * 2e-5 * np.sum(u * u, axis=1) + 0.5 * (x[:, 5] - 2.0) ** 2  # qvel[0] = v_x
     np.testing.assert_allclose(values, expected, rtol=1e-12)
-    np.testing.assert_allclose([task.step_cost(ee[i], u[i], 0, x[i]) for i in range(3)],
+    np.testing.assert_allclose([numpy_step_cost(task, ee[i], u[i], 0, x[i]) for i in range(3)],
                                expected, rtol=1e-12)
 
 
@@ -47,7 +47,7 @@ def _wave(agent, direction: float, seconds: float = 20.0):
 
 
 def test_strokes_push_the_body_through_the_fluid(task):
-    agent = task.make_agent()
+    agent = envs.make_agent(task)
     forward, backward = _wave(agent, +1.0), _wave(agent, -1.0)
     assert forward.X[-1, 0] > 2.0  # the goal is within reach of a simple gait
     assert backward.X[-1, 0] < -2.0

@@ -22,7 +22,7 @@ def task():
 
 def test_sizes_and_cost(task):
     assert (task.dX, task.dU, task.T, task.dt) == (18, 6, 500, 0.01)  # 5 s at 100 Hz
-    agent = task.make_agent()
+    agent = envs.make_agent(task)
     x0 = agent.reset(0).x
     assert x0[1] == pytest.approx(1.2)  # qpos[1] is the root height itself
     assert len(task.test_conditions) == 4
@@ -46,7 +46,7 @@ def test_sizes_and_cost(task):
 def test_without_balance_control_it_falls(task):
     """Joint torques alone do not hold the torso up: it is an inverted pendulum on
     narrow feet (the reason the paper starts the walker from a stabilised demonstration)."""
-    out = rollout(task.make_agent(), lambda t, obs: -100.0 * obs.x[3:9] - 10.0 * obs.x[12:18],
+    out = rollout(envs.make_agent(task), lambda t, obs: -100.0 * obs.x[3:9] - 10.0 * obs.x[12:18],
                   0)
     last = Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1], condition=0)
     assert out.X[0, 1] == pytest.approx(1.2) and task.fallen(last)

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from visuomotor.controllers import LinearGaussianController
-from visuomotor.envs import Task
+from visuomotor.envs import Task, make_agent
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ class DemonstrationSettings:
 def holding_controller(task: Task, condition: int, stiffness: float, damping: float,
                        agent=None) -> LinearGaussianController:
     """PD on every actuated joint toward the condition's start pose, at every step."""
-    agent = task.make_agent() if agent is None else agent
+    agent = make_agent(task) if agent is None else agent
     x0 = np.asarray(agent.reset(condition).x)
     order = agent.actuated_state_order()
     T, dU, dX = task.T, task.dU, task.dX
@@ -104,7 +104,7 @@ def demonstration(task: Task, condition: int, settings: DemonstrationSettings | 
         raise ValueError(f"task {task.name!r} has no state target to continue on; "
                          f"demonstrations are made for tasks with a state cost (walker)")
     settings = DemonstrationSettings() if settings is None else settings
-    agent = task.make_agent() if agent is None else agent
+    agent = make_agent(task) if agent is None else agent
     controller = holding_controller(task, condition, settings.stiffness, settings.damping,
                                     agent)
     x0 = np.asarray(agent.reset(condition).x)

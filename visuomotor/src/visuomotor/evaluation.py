@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import jax
 
 from visuomotor.controllers import LinearGaussianController
-from visuomotor.envs import Observation, Task
+from visuomotor.envs import Observation, Task, make_agent
 from visuomotor.runs import Run
 from visuomotor.sampling import sample
 
@@ -36,7 +36,7 @@ def evaluate_controllers(run: Run, task: Task, samples: int = 5,
     """Each saved controller of `run` on its condition of `task`: once without noise,
     `samples` times with its own noise (the run's noise smoothing)."""
     config = run.config()
-    agent = task.make_agent()
+    agent = make_agent(task)
     results = []
     try:
         for c in range(task.num_conditions):
@@ -94,7 +94,7 @@ def evaluate_network(policy, task: Task, inputs, *, target_of=None,
         splits.append((task.test_split(), condition_groups(task)))
     results = []
     for split, groups in splits:
-        agent = split.make_agent(image_size=size)
+        agent = make_agent(split, image_size=size)
         try:
             for c, group in enumerate(groups):
                 sees = None if target_of is None else (

@@ -16,7 +16,7 @@ import jax
 import numpy as np
 
 from visuomotor.controllers import LinearGaussianController
-from visuomotor.envs import Rollout, Task, rollout
+from visuomotor.envs import Rollout, Task, make_agent, rollout
 from visuomotor.ray_env import import_ray
 from visuomotor.sampling import SampleBatch, exploration_noise
 
@@ -25,7 +25,7 @@ class _RolloutWorker:
     """A Ray actor holding one agent (its simulator) of the task."""
 
     def __init__(self, task: Task, image_size: tuple[int, int] | None = None) -> None:
-        self.agent = task.make_agent(image_size=image_size)
+        self.agent = make_agent(task, image_size=image_size)
 
     def rollouts(self, condition: int, gains: tuple[np.ndarray, np.ndarray, np.ndarray],
                  noises: list[np.ndarray]) -> SampleBatch:

@@ -290,7 +290,7 @@ def write_feature_point_figures(pipeline: Pipeline, task, times=(0, 0.25, 0.5, 0
                 picks.append((task.test_split(), groups.index(wanted)))
     rows, strips = [], []
     for split, c in picks:
-        agent = split.make_agent(image_size=size)
+        agent = envs.make_agent(split, image_size=size)
         frames = []
         try:
             network_rollout(policy, agent, c, inputs,

@@ -26,7 +26,7 @@ import numpy as np
 import optax
 from flax import nnx
 
-from visuomotor.envs import Condition, Task
+from visuomotor.envs import Condition, Task, make_agent
 from visuomotor.policy.flat_state import fill, flat_arrays
 from visuomotor.policy.vision import PoseRegressor
 
@@ -74,7 +74,7 @@ def collect(task: Task, n: int, image_size: int, seed: int = 0, arm_noise: float
     `scene`) and the target's points in each; `progress(i)` after each image."""
     conditions = random_target_conditions(task, n, seed, arm_noise, scene)
     sampler = task.replace(conditions=tuple(conditions), test_conditions=())
-    agent = sampler.make_agent(image_size=(image_size, image_size))
+    agent = make_agent(sampler, image_size=(image_size, image_size))
     images = np.empty((n, image_size, image_size, 3), np.uint8)
     poses = np.empty((n, 3 * task.num_points))
     try:

@@ -75,7 +75,7 @@ def _save_controllers(run: Run, state) -> None:
 def write_video(task, state, path: Path, size: int = 160, max_frames: int = 80) -> None:
     """A GIF of the final controllers without noise, the conditions side by side (of
     the network's mean for CEM and RWR on a network: their controllers only started it)."""
-    agent = task.make_agent()
+    agent = envs.make_agent(task)
     every = max(1, task.T // max_frames)
     strips = []
     for c, cs in enumerate(state.conditions):

@@ -41,7 +41,7 @@ from visuomotor.algorithms.trajectory_only import (
     exploration_sd,
 )
 from visuomotor.config import ExperimentConfig
-from visuomotor.envs import Task
+from visuomotor.envs import Task, make_agent
 from visuomotor.gps.observations import NETWORKS, policy_inputs
 from visuomotor.policy import (
     HEADS,
@@ -99,7 +99,7 @@ class BADMMGPS(TrajectoryOptimization):
                                          weight_decay=g.weight_decay, seed=config.seed)
         # The held-out conditions, on which only the network is ever run.
         self.test_task = task.test_split() if task.test_conditions else None
-        self.test_agent = (self.test_task.make_agent(image_size=self.image_size())
+        self.test_agent = (make_agent(self.test_task, image_size=self.image_size())
                            if self.test_task else None)
         #: This iteration's linearisations of the network: (condition, policy steps) ->
         #: (the states x it is around, the linear-Gaussian controller); see `_linearize`.

@@ -61,7 +61,7 @@ from visuomotor.controllers import (
 )
 from visuomotor.costs import CostExpansion, CostInputs, SumCost
 from visuomotor.dynamics import LinearDynamics
-from visuomotor.envs import Observation, Task
+from visuomotor.envs import Observation, Task, make_agent
 from visuomotor.envs.mujoco_agent import mujoco  # after its MUJOCO_GL=egl default
 
 MODEL_NOISE = 1e-8  # covariance of the returned linear dynamics (deterministic simulator)
@@ -133,7 +133,7 @@ def true_dynamics(
     module docstring), f_t = g(x_t, u_t) - F_t [x_t; u_t], cov_t = model_noise * I.
     All T steps are linearised (the last is unused by the LQR but cheap).
     """
-    agent = task.make_agent() if agent is None else agent
+    agent = make_agent(task) if agent is None else agent
     x = np.asarray(x, dtype=np.float64)
     u = np.asarray(u, dtype=np.float64)
     T, dX = x.shape
@@ -342,7 +342,7 @@ def default_initial_controller(
 ) -> LinearGaussianController:
     """GPS's initial controller (LQR holding x0 on a guessed double integrator) plus the
     torque that holds x0: the same start as `TrajectoryOptimization` with hold_torque."""
-    agent = task.make_agent() if agent is None else agent
+    agent = make_agent(task) if agent is None else agent
     x0 = np.asarray(agent.reset(condition).x)
     return initial_controller(x0, task.dU, task.T, task.dt, settings,
                               state_order=agent.actuated_state_order(),
@@ -391,7 +391,7 @@ def ilqg(
     (tol, mu_init, mu_min, mu_max, mu_factor, min_alpha, controller_variance,
     warm_line_search).
     """
-    agent = task.make_agent() if agent is None else agent
+    agent = make_agent(task) if agent is None else agent
     cost = task_cost(task, condition)
     if initial_controller is None:
         initial_controller = default_initial_controller(task, condition, agent)
@@ -435,7 +435,7 @@ def ilqg_reference(task_name: str, *, iterations: int = 50, conditions=None,
 
     task = make(task_name, **task_overrides)
     conds = list(range(task.num_conditions)) if conditions is None else list(conditions)
-    agent = task.make_agent()
+    agent = make_agent(task)
     out: dict[str, Any] = {k: [] for k in (
         "final_distance", "initial_distance", "success", "cost", "initial_cost", "iterations",
         "rollouts", "linearisations", "seconds")}

@@ -37,6 +37,7 @@ from visuomotor.algorithms.trajectory_only import (
 )
 from visuomotor.baselines import network_updates as updates
 from visuomotor.baselines import weights as rules
+from visuomotor.envs import make_agent
 from visuomotor.gps.observations import policy_inputs
 from visuomotor.policy import GaussianPolicy, TrainingSettings, covariance_from_precisions, fit
 from visuomotor.sampling import SampleBatch, exploration_noise
@@ -82,7 +83,7 @@ class NetworkPolicySearch(TrajectoryOptimization):
                                          learning_rate=g.learning_rate,
                                          weight_decay=g.weight_decay, seed=config.seed)
         self.test_task = task.test_split() if task.test_conditions else None
-        self.test_agent = self.test_task.make_agent() if self.test_task else None
+        self.test_agent = make_agent(self.test_task) if self.test_task else None
 
     def initial_state(self) -> NetworkSearchState:
         g = self.config.gps

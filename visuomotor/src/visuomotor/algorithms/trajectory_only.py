@@ -42,7 +42,7 @@ from visuomotor.dynamics import (
     fit_dynamics,
     fit_initial_state,
 )
-from visuomotor.envs import Observation, Task
+from visuomotor.envs import Observation, Task, make_agent
 from visuomotor.sampling import SampleBatch, SerialSampler
 
 
@@ -137,7 +137,7 @@ class TrajectoryOptimization:
     def __init__(self, config: ExperimentConfig, task: Task) -> None:
         self.config = config
         self.task = task
-        self.agent = task.make_agent(image_size=self.image_size())
+        self.agent = make_agent(task, image_size=self.image_size())
         self.costs = [task_cost(task, c) for c in range(task.num_conditions)]
         self.sampler = make_sampler(config, task, self.agent)
         if config.dynamics.source not in ("samples", "true_model"):

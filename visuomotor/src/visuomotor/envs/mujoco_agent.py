@@ -24,7 +24,7 @@ import numpy as np
 from visuomotor.envs import resistive_drag
 from visuomotor.envs.agent import Observation
 from visuomotor.envs.scenes import SceneSetter
-from visuomotor.envs.tasks import Condition, Task
+from visuomotor.envs.task import Condition, Task
 
 #: Agents holding a renderer; closed at exit, while the modules a renderer's own
 #: finaliser needs are still there (else it prints an error at interpreter exit).
