@@ -165,6 +165,6 @@ def test_a_run_is_a_baseline_or_guided_policy_search_not_both():
                       "baseline": {"method": "cem"}})
     with pytest.raises(ValueError, match="one or the other"):
         make_algorithm(both, task)
-    unknown = from_dict({"name": "x", "task": "octopus", "baseline": {"method": "pi2"}})
-    with pytest.raises(ValueError, match="choose one of cem, rwr"):
-        make_algorithm(unknown, task)
+    with pytest.raises(ValueError, match=r"baseline\.method = 'pi2' is not a choice here\. "
+                                         r"Fix: use one of 'none', 'cem', 'rwr'"):
+        from_dict({"name": "x", "task": "octopus", "baseline": {"method": "pi2"}})

@@ -36,7 +36,7 @@ def test_unknown_key_is_named_with_the_valid_ones(tmp_path):
 
 def test_wrong_type_and_missing_key(tmp_path):
     with pytest.raises(ConfigError, match=r"algorithm\.iterations = 'a'.*expected int"):
-        load_config(_write(tmp_path, 'name = "t"\ntask = "x"\n[algorithm]\niterations = "a"\n'))
+        load_config(_write(tmp_path, 'name = "t"\ntask = "peg2d"\n[algorithm]\niterations = "a"\n'))
     with pytest.raises(ConfigError, match=r"missing key.*task"):
         load_config(_write(tmp_path, 'name = "t"\n'))
 
@@ -46,3 +46,45 @@ def test_bad_toml_and_missing_file(tmp_path):
         load_config(_write(tmp_path, "name = \n"))
     with pytest.raises(ConfigError, match="file not found"):
         load_config(tmp_path / "nope.toml")
+
+
+def test_a_choice_outside_its_list_names_the_file_the_key_and_the_choices(tmp_path):
+    with pytest.raises(ConfigError, match=r"exp\.toml: gps\.method = 'admm' is not a choice "
+                                          r"here\. Fix: use one of 'none', 'badmm', 'mdgps', "
+                                          r"'dgd'\."):
+        load_config(_write(tmp_path, 'name = "t"\ntask = "peg2d"\n[gps]\nmethod = "admm"\n'))
+    with pytest.raises(ConfigError, match=r"dynamics\.prior = True is not a choice"):
+        load_config(_write(tmp_path, 'name = "t"\ntask = "peg2d"\n[dynamics]\nprior = true\n'))
+    with pytest.raises(ConfigError, match=r"task = 'peg4d' is not a registered task\. Fix: "
+                                          r"use one of 'peg2d', 'peg3d'"):
+        load_config(_write(tmp_path, 'name = "t"\ntask = "peg4d"\n'))
+
+
+def test_arrays_load_as_tuples_of_their_checked_items(tmp_path):
+    cfg = load_config(_write(tmp_path, 'name = "t"\ntask = "peg2d"\n[gps]\nhidden = [16, 8]\n'))
+    assert cfg.gps.hidden == (16, 8) and cfg.baseline.gp_exclude == ()
+    with pytest.raises(ConfigError, match=r"gps\.hidden\[1\] = 1\.5 is a float, expected int"):
+        load_config(_write(tmp_path, 'name = "t"\ntask = "peg2d"\n[gps]\nhidden = [16, 1.5]\n'))
+    with pytest.raises(ConfigError, match=r"gps\.hidden = 16 is an int, expected a list"):
+        load_config(_write(tmp_path, 'name = "t"\ntask = "peg2d"\n[gps]\nhidden = 16\n'))
+
+
+def test_the_choices_are_the_registries_names():
+    """Each Literal of the config lists what the code that acts on it knows, no more and
+    no less: a name added to one and not the other fails here."""
+    from typing import get_args
+
+    from visuomotor import config
+    from visuomotor.algorithms import GPS_LEARNERS
+    from visuomotor.algorithms.network_search import METHODS as NETWORK_METHODS
+    from visuomotor.algorithms.policy_search import METHODS as CONTROLLER_METHODS
+    from visuomotor.gps.observations import NETWORKS
+    from visuomotor.policy.networks import ACTIVATIONS
+    from visuomotor.policy.vision import HEADS
+
+    assert get_args(config.GPSMethod) == tuple(GPS_LEARNERS)
+    assert get_args(config.BaselineMethod) == ("none", *CONTROLLER_METHODS, "pilco")
+    assert set(NETWORK_METHODS) <= set(CONTROLLER_METHODS)
+    assert get_args(config.Activation) == tuple(ACTIVATIONS)
+    assert get_args(config.VisionHead) == HEADS
+    assert get_args(config.NetworkKind) == NETWORKS

@@ -94,7 +94,7 @@ def test_each_network_method_lowers_the_octopus_cost(method, tmp_path):
 def test_network_search_refuses_what_it_cannot_do():
     from visuomotor import envs
     from visuomotor.algorithms import make_algorithm
-    from visuomotor.config import from_dict
+    from visuomotor.config import ConfigError, from_dict
 
     task = envs.make("octopus", horizon=5)
 
@@ -107,5 +107,6 @@ def test_network_search_refuses_what_it_cannot_do():
         make_algorithm(config(method="reps"), task)
     with pytest.raises(ValueError, match="samples in this process"):
         make_algorithm(config(method="cem", sampling={"workers": 2}), task)
-    with pytest.raises(ValueError, match="'controller' or 'network'"):
-        make_algorithm(config(method="cem", policy="both"), task)
+    with pytest.raises(ConfigError, match=r"baseline\.policy = 'both' is not a choice "
+                                          r"here\. Fix: use one of 'controller', 'network'"):
+        config(method="cem", policy="both")

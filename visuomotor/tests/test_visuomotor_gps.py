@@ -50,8 +50,8 @@ def test_the_network_sees_the_cube_only_through_the_camera():
 
 
 def test_bad_network_settings_name_the_key():
-    for gps, message in (({"network": "cnn"}, "gps.network must be one of mlp, full_state"),
-                         ({"head": "softmax"}, "gps.head 'softmax'"),
+    for gps, message in (({"network": "cnn"}, "gps.network = 'cnn' is not a choice here"),
+                         ({"head": "softmax"}, "gps.head = 'softmax' is not a choice here"),
                          ({"image_size": 16}, "gps.image_size = 16")):
         with pytest.raises(ValueError, match=message):
             BADMMGPS(_config(**gps), envs.make("arm7_cube", short=6))

@@ -8,6 +8,7 @@ Exit codes: 0 success, 1 the run failed, 2 bad input (config, paths, options).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -225,12 +226,13 @@ def _train(args: argparse.Namespace) -> int:
         if args.iterations is not None:
             if args.iterations < 1:
                 raise ConfigError("--iterations must be at least 1")
-            changes["algorithm"] = config.algorithm.__class__(
-                **{**vars(config.algorithm), "iterations": args.iterations})
+            changes["algorithm"] = dataclasses.replace(config.algorithm,
+                                                       iterations=args.iterations)
         if args.workers is not None or args.ray_address is not None:
             if args.workers is not None and args.workers < 0:
                 raise ConfigError("--workers must be 0 (serial) or more")
-            changes["sampling"] = config.sampling.__class__(
+            changes["sampling"] = dataclasses.replace(
+                config.sampling,
                 workers=config.sampling.workers if args.workers is None else args.workers,
                 ray_address=args.ray_address or config.sampling.ray_address)
         config = config.replace(**changes)

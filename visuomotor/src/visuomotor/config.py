@@ -12,7 +12,22 @@ import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
+
+from visuomotor import envs
+
+# The choices of the experiment files, checked when a file is loaded (`_check`). The
+# learners' registry (`algorithms.make_algorithm`) and the networks' (`policy`) are keyed
+# by the same names; tests/test_config.py checks that they agree.
+DynamicsPrior = Literal["gmm", "none"]
+DynamicsSource = Literal["samples", "true_model"]
+GPSMethod = Literal["none", "badmm", "mdgps", "dgd"]
+Activation = Literal["relu", "softplus", "tanh"]
+NetworkKind = Literal["mlp", "full_state", "visuomotor"]
+VisionHead = Literal["spatial_softmax", "softmax_fc", "fc", "maxpool_fc"]
+PolicyPrior = Literal["gmm", "none"]
+BaselineMethod = Literal["none", "cem", "rwr", "reps", "reps_pseudo", "pilco"]
+BaselinePolicy = Literal["controller", "network"]
 
 
 class ConfigError(ValueError):
@@ -22,7 +37,7 @@ class ConfigError(ValueError):
 @dataclass(frozen=True)
 class DynamicsConfig:
     #: "gmm" (pooled GMM prior, as the paper) or "none" (per-step fit from this iteration only)
-    prior: str = "gmm"
+    prior: DynamicsPrior = "gmm"
     max_clusters: int = 20
     min_samples_per_cluster: int = 40
     max_samples: int = 20
@@ -39,7 +54,16 @@ class DynamicsConfig:
     #: `prior`) or "true_model", an ablation: MuJoCo linearised by finite differences
     #: around the samples' mean, with the fit's residual covariance. It tells how much a
     #: run loses to its fitted models (docs/benchmarks.md, the swimmer).
-    source: str = "samples"
+    source: DynamicsSource = "samples"
+
+    def mixture_settings(self) -> dict[str, Any]:
+        """The GMM's settings as the keyword arguments of `dynamics.GMMPrior` and
+        `gps.PolicyPrior` (the network's linearisation uses the same mixture settings)."""
+        return {"max_samples": self.max_samples, "max_clusters": self.max_clusters,
+                "min_samples_per_cluster": self.min_samples_per_cluster,
+                "strength": self.prior_strength, "iterations": self.em_iterations,
+                "warm_iterations": self.warm_em_iterations,
+                "regularization": self.regularization}
 
 
 @dataclass(frozen=True)
@@ -85,18 +109,18 @@ class GPSConfig:
     #: "mdgps": mirror-descent guided policy search (KL bound to the linearised network);
     #: "dgd": the dual gradient descent formulation of the paper's simulated network
     #: results (Section 6.1; multipliers on KL(p || pi) alone).
-    method: str = "none"
+    method: GPSMethod = "none"
     #: The network: hidden layer sizes and their activation (relu, softplus, tanh).
-    hidden: list[int] = field(default_factory=lambda: [40, 40])
-    activation: str = "relu"
+    hidden: tuple[int, ...] = (40, 40)
+    activation: Activation = "relu"
     #: "mlp": on the state x; "full_state": an MLP on x with the end-effector points
     #: relative to the target's (the target's pose in the observation: the full-state
     #: network of the visuomotor pipeline); "visuomotor": the spatial-softmax CNN on the
     #: robot's configuration and a camera image of image_size^2 pixels (ReLU; `hidden`
     #: its fully connected layers), with one of the heads of Section 6.3.
-    network: str = "mlp"
+    network: NetworkKind = "mlp"
     image_size: int = 64
-    head: str = "spatial_softmax"
+    head: VisionHead = "spatial_softmax"
     #: Visuomotor: the vision layers from pose pretraining (a `pose_<head>.npz` written
     #: by `visuomotor pretrain-pose`, same head and image size); empty: random.
     pretrained_vision: str = ""
@@ -126,7 +150,7 @@ class GPSConfig:
     #: The network's linearisation around the samples: "gmm" pulls each step's fit
     #: toward a mixture over the recent samples' [x; mu_pi(x)] (settings of [dynamics]);
     #: "none" fits each step from its own samples alone.
-    policy_prior: str = "gmm"
+    policy_prior: PolicyPrior = "gmm"
 
 
 @dataclass(frozen=True)
@@ -135,11 +159,11 @@ class BaselineConfig:
 
     #: "none" (the learner [gps] names), "cem", "rwr", "reps", "reps_pseudo" (REPS with
     #: pseudo-samples from fitted linear dynamics) or "pilco".
-    method: str = "none"
+    method: BaselineMethod = "none"
     #: What CEM and RWR optimise: "controller" (the time-varying linear-Gaussian
     #: controllers) or "network" (the [gps] network, full state: `hidden`, `activation`,
     #: trained as the policy step's `train_steps`, `batch_size`, `learning_rate`).
-    policy: str = "controller"
+    policy: BaselinePolicy = "controller"
     #: CEM on a network: the initial standard deviation of every parameter, and the
     #: constant spread added to the elite's so the search does not collapse.
     param_std: float = 0.05
@@ -162,7 +186,7 @@ class BaselineConfig:
     gp_points: int = 100
     gp_steps: int = 100
     policy_steps: int = 10
-    gp_exclude: list[int] = field(default_factory=list)
+    gp_exclude: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -211,7 +235,11 @@ def load_config(path: str | Path) -> ExperimentConfig:
 
 
 def from_dict(raw: dict[str, Any], source: str = "<config>") -> ExperimentConfig:
-    return _build(ExperimentConfig, raw, source, "")
+    config = _build(ExperimentConfig, raw, source, "")
+    if config.task not in envs.names():
+        raise ConfigError(f"{source}: task = {config.task!r} is not a registered task. Fix: "
+                          f"use one of {', '.join(repr(n) for n in envs.names())}.")
+    return config
 
 
 def _build(cls: type, raw: Any, source: str, prefix: str) -> Any:
@@ -242,6 +270,18 @@ def _build(cls: type, raw: Any, source: str, prefix: str) -> Any:
 
 def _check(value: Any, hint: Any, source: str, key: str) -> Any:
     origin = typing.get_origin(hint) or hint
+    if origin is Literal:
+        allowed = typing.get_args(hint)
+        if isinstance(value, bool) or value not in allowed:
+            raise ConfigError(f"{source}: {key} = {value!r} is not a choice here. Fix: use one "
+                              f"of {', '.join(repr(a) for a in allowed)}.")
+        return value
+    if origin is tuple:  # tuple[T, ...]: a TOML array of T
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{source}: {key} = {value!r} is {_a(type(value).__name__)}, "
+                              f"expected a list. Fix: write it as [a, b, ...].")
+        item = typing.get_args(hint)[0]
+        return tuple(_check(v, item, source, f"{key}[{i}]") for i, v in enumerate(value))
     if origin in (types.UnionType, typing.Union):
         origin = tuple(typing.get_origin(a) or a for a in typing.get_args(hint))
     if hint is float and isinstance(value, int) and not isinstance(value, bool):
@@ -249,7 +289,11 @@ def _check(value: Any, hint: Any, source: str, key: str) -> Any:
     # bool is an int to isinstance, but `iterations = true` is a mistake.
     ok = not (isinstance(value, bool) and hint is not bool) and isinstance(value, origin)
     if not ok:
-        raise ConfigError(f"{source}: {key} = {value!r} is a {type(value).__name__}, "
+        raise ConfigError(f"{source}: {key} = {value!r} is {_a(type(value).__name__)}, "
                           f"expected {getattr(hint, '__name__', hint)}. Fix: write a value of "
                           f"that type.")
     return value
+
+
+def _a(noun: str) -> str:
+    return ("an " if noun[:1] in "aeiou" else "a ") + noun

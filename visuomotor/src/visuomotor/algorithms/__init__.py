@@ -12,6 +12,7 @@ from visuomotor.algorithms.trajectory_only import TrajectoryOptimization, task_c
 
 __all__ = [
     "BADMMGPS",
+    "GPS_LEARNERS",
     "MDGPS",
     "PILCO",
     "DualGradientGPS",
@@ -27,6 +28,11 @@ __all__ = [
 ]
 
 
+#: The learner of each `[gps] method` (config.GPSMethod lists the same names).
+GPS_LEARNERS = {"none": TrajectoryOptimization, "badmm": BADMMGPS, "mdgps": MDGPS,
+                "dgd": DualGradientGPS}
+
+
 def make_algorithm(config, task) -> TrajectoryOptimization:
     """The learner `config.baseline.method` names, else the one `config.gps.method` names."""
     if config.baseline.method != "none":
@@ -34,17 +40,9 @@ def make_algorithm(config, task) -> TrajectoryOptimization:
             raise ValueError(f"baseline.method = {config.baseline.method!r} and gps.method = "
                              f"{config.gps.method!r}: a run is one or the other. Fix: drop "
                              "one of them.")
-        if config.baseline.policy not in ("controller", "network"):
-            raise ValueError(f"baseline.policy = {config.baseline.policy!r}: choose "
-                             "'controller' or 'network'")
         if config.baseline.policy == "network":
             return NetworkPolicySearch(config, task)
         if config.baseline.method == "pilco":
             return PILCO(config, task)
         return PolicySearch(config, task)
-    methods = {"none": TrajectoryOptimization, "badmm": BADMMGPS, "mdgps": MDGPS,
-               "dgd": DualGradientGPS}
-    if config.gps.method not in methods:
-        raise ValueError(f"gps.method = {config.gps.method!r}: choose one of "
-                         f"{', '.join(methods)}")
-    return methods[config.gps.method](config, task)
+    return GPS_LEARNERS[config.gps.method](config, task)

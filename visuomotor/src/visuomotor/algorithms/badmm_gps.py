@@ -42,9 +42,8 @@ from visuomotor.algorithms.trajectory_only import (
 )
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import Task, make_agent
-from visuomotor.gps.observations import NETWORKS, policy_inputs
+from visuomotor.gps.observations import policy_inputs
 from visuomotor.policy import (
-    HEADS,
     MIN_IMAGE_SIZE,
     GaussianPolicy,
     TrainingSettings,
@@ -86,8 +85,6 @@ class BADMMGPS(TrajectoryOptimization):
     def __init__(self, config: ExperimentConfig, task: Task) -> None:
         super().__init__(config, task)
         g = config.gps
-        if g.policy_prior not in ("gmm", "none"):
-            raise ValueError(f"gps.policy_prior must be 'gmm' or 'none', not {g.policy_prior!r}")
         if g.inner_iterations < 1:
             raise ValueError(f"gps.inner_iterations = {g.inner_iterations}: use 1 or more")
         if g.policy_replay < 0:
@@ -108,15 +105,10 @@ class BADMMGPS(TrajectoryOptimization):
         self._observations: dict[int, jax.Array] = {}
 
     def image_size(self) -> tuple[int, int] | None:
-        """Images for a visuomotor network (checking the `[gps]` keys it needs)."""
+        """Images for a visuomotor network (checking the image size it needs)."""
         g = self.config.gps
-        if g.network not in NETWORKS:
-            raise ValueError(f"gps.network must be one of {', '.join(NETWORKS)}, not "
-                             f"{g.network!r}")
         if g.network != "visuomotor":
             return None
-        if g.head not in HEADS:
-            raise ValueError(f"gps.head {g.head!r}: choose one of {', '.join(HEADS)}")
         if g.image_size < MIN_IMAGE_SIZE:
             raise ValueError(f"gps.image_size = {g.image_size}: the convolutions need at "
                              f"least {MIN_IMAGE_SIZE} pixels a side")
@@ -139,11 +131,8 @@ class BADMMGPS(TrajectoryOptimization):
                  for _ in range(self.task.num_conditions)]
         # The mixture settings are the dynamics prior's ([dynamics]).
         priors = [None if g.policy_prior == "none" else gps.PolicyPrior(
-            max_samples=d.max_samples, max_clusters=d.max_clusters,
-            min_samples_per_cluster=d.min_samples_per_cluster, strength=d.prior_strength,
-            iterations=d.em_iterations, warm_iterations=d.warm_em_iterations,
-            regularization=d.regularization,
-            seed=self.config.seed * 1000 + 500 + c) for c in range(self.task.num_conditions)]
+            **d.mixture_settings(), seed=self.config.seed * 1000 + 500 + c)
+            for c in range(self.task.num_conditions)]
         return GPSState(iteration=base.iteration, conditions=base.conditions, key=base.key,
                         policy=policy, duals=duals, policy_priors=priors)
 

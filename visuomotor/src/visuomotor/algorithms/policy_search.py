@@ -42,9 +42,6 @@ class PolicySearch(TrajectoryOptimization):
 
     def __init__(self, config, task) -> None:
         method = config.baseline.method
-        if method not in METHODS:
-            raise ValueError(f"baseline.method = {method!r}: choose one of "
-                             f"{', '.join(METHODS)} (or 'pilco')")
         super().__init__(config, task)
         self.method = method
 

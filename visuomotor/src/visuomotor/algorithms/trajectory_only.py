@@ -140,9 +140,6 @@ class TrajectoryOptimization:
         self.agent = make_agent(task, image_size=self.image_size())
         self.costs = [task_cost(task, c) for c in range(task.num_conditions)]
         self.sampler = make_sampler(config, task, self.agent)
-        if config.dynamics.source not in ("samples", "true_model"):
-            raise ValueError(f"dynamics.source must be 'samples' or 'true_model', not "
-                             f"{config.dynamics.source!r}")
 
     def image_size(self) -> tuple[int, int] | None:
         """Camera images to render with every sample (none: the controllers never look)."""
@@ -180,15 +177,7 @@ class TrajectoryOptimization:
                 if not d.prior_strength > 0:
                     raise ValueError(f"dynamics.prior_strength = {d.prior_strength}: must be "
                                      f"> 0 (for no prior write dynamics.prior = 'none')")
-                prior = GMMPrior(max_samples=d.max_samples, max_clusters=d.max_clusters,
-                                 min_samples_per_cluster=d.min_samples_per_cluster,
-                                 strength=d.prior_strength, iterations=d.em_iterations,
-                                 warm_iterations=d.warm_em_iterations,
-                                 regularization=d.regularization,
-                                 seed=self.config.seed * 1000 + c)
-            elif self.config.dynamics.prior != "none":
-                raise ValueError(f"dynamics.prior must be 'gmm' or 'none', "
-                                 f"not {self.config.dynamics.prior!r}")
+                prior = GMMPrior(**d.mixture_settings(), seed=self.config.seed * 1000 + c)
             conditions.append(ConditionState(controller=ctrl, prior=prior))
         return TrainingState(iteration=0, conditions=conditions,
                              key=jax.random.PRNGKey(self.config.seed))
