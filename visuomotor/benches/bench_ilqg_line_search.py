@@ -2,7 +2,7 @@
 
     uv run python visuomotor/benches/bench_ilqg_line_search.py [--iterations 120] [--task swimmer]
 
-The swimmer demonstration (`visuomotor.demonstrations`: iLQG with the true model from a
+The swimmer demonstration (`visuomotor.algorithms.demonstrations`: iLQG with the true model from a
 holding controller, hold the start then swim at the target speed, then the tracking
 feedback) on condition 0, once with each line search. Prints rollouts, seconds, the
 final cost and the head's travel, and the ratios. On the swimmer every step is accepted
@@ -20,7 +20,7 @@ import time
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from visuomotor import envs
-from visuomotor.demonstrations import DemonstrationSettings, demonstration
+from visuomotor.algorithms.demonstrations import DemonstrationSettings, demonstration
 
 
 def demonstrate(task, iterations: int, warm: bool) -> dict:

@@ -24,9 +24,8 @@ import numpy as np
 from visuomotor import envs
 from visuomotor.algorithms.trajectory_only import TrajectoryOptimization
 from visuomotor.config import from_dict
-from visuomotor.parallel import RaySampler
 from visuomotor.policy import GaussianPolicy, TrainingSettings, fit, weighted_loss
-from visuomotor.sampling import SerialSampler
+from visuomotor.sampling import RaySampler, SerialSampler
 
 
 def _time_sampling(sampler, controllers, samples: int, key) -> tuple[float, list]:

@@ -25,9 +25,9 @@ import numpy as np
 
 from visuomotor import envs
 from visuomotor.algorithms import TrajectoryOptimization
-from visuomotor.algorithms.ilqg import true_dynamics
 from visuomotor.config import from_dict
 from visuomotor.dynamics import fit_dynamics
+from visuomotor.envs.linearization import true_dynamics
 
 BLOCKS = {"positions": slice(0, 5), "head velocity": slice(5, 7), "joint velocities": slice(8, 10)}
 VX = 5  # the head's forward speed in the state

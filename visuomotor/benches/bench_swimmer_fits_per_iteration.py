@@ -22,8 +22,8 @@ import numpy as np
 
 from visuomotor import envs
 from visuomotor.algorithms import TrajectoryOptimization
-from visuomotor.algorithms.ilqg import true_dynamics
 from visuomotor.config import from_dict
+from visuomotor.envs.linearization import true_dynamics
 
 VX = 5  # the head's forward speed in the state
 

@@ -21,8 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from visuomotor.algorithms.demonstrations import DemonstrationSettings, demonstration, stabilise
 from visuomotor.controllers import LinearGaussianController
-from visuomotor.demonstrations import DemonstrationSettings, demonstration, stabilise
 from visuomotor.envs import make_agent
 from visuomotor.envs.walker import walker
 from visuomotor.sampling import sample

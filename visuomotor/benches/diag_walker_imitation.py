@@ -19,8 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from visuomotor.algorithms.badmm_gps import BADMMGPS
+from visuomotor.algorithms.demonstrations import DemonstrationSettings, demonstration
 from visuomotor.controllers import LinearGaussianController
-from visuomotor.demonstrations import DemonstrationSettings, demonstration
 from visuomotor.envs import make_agent
 from visuomotor.envs.walker import walker
 from visuomotor.gps import PolicyInputs

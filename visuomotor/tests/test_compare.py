@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from visuomotor.compare import (
+from visuomotor.config import ConfigError
+from visuomotor.reproduce.comparison import (
     load_comparison,
     only_methods,
     only_seeds,
@@ -15,7 +16,6 @@ from visuomotor.compare import (
     run_metrics,
     sweep_specs,
 )
-from visuomotor.config import ConfigError
 
 REDUCED = """
 name = "tiny"

@@ -15,7 +15,7 @@ import pytest
 from scipy.optimize import least_squares
 
 from visuomotor import envs
-from visuomotor.algorithms.trajectory_only import task_cost
+from visuomotor.costs import task_cost
 from visuomotor.envs import rollout
 from visuomotor.envs.scenes import SCENES
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from visuomotor import envs
-from visuomotor.demonstrations import (
+from visuomotor.algorithms.demonstrations import (
     DemonstrationSettings,
     demonstration,
     holding_controller,
@@ -57,7 +57,7 @@ def test_a_short_demonstration_stands_and_reproduces_its_trajectory():
 
 
 def test_a_cached_demonstration_is_made_once_and_keyed_on_its_settings(tmp_path, monkeypatch):
-    from visuomotor.demonstrations import CACHE_ENV, cached_demonstration
+    from visuomotor.algorithms.demonstrations import CACHE_ENV, cached_demonstration
 
     monkeypatch.setenv(CACHE_ENV, str(tmp_path))
     task = envs.make("walker", short=20)

@@ -7,15 +7,14 @@ import pytest
 from visuomotor.algorithms.ilqg import (
     Trajectory,
     ilqg,
-    ilqg_reference,
     optimize,
     task_rollout,
-    true_dynamics,
 )
-from visuomotor.algorithms.trajectory_only import task_cost
-from visuomotor.costs import CostExpansion
+from visuomotor.costs import CostExpansion, task_cost
 from visuomotor.dynamics import LinearDynamics
 from visuomotor.envs import make, make_agent
+from visuomotor.envs.linearization import true_dynamics
+from visuomotor.reproduce.ilqg_line import ilqg_reference
 
 
 def _random_trajectory(task, agent, steps, seed=0, scale=3.0):

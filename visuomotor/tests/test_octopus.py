@@ -75,7 +75,7 @@ def test_the_base_turns_the_whole_arm(task, agent):
 
 
 def test_every_target_is_reachable_by_ilqg_with_the_true_model(task):
-    from visuomotor.algorithms import ilqg_reference
+    from visuomotor.reproduce.ilqg_line import ilqg_reference
 
     result = ilqg_reference("octopus", iterations=10, horizon=40)  # 2 s
     assert max(result["final_distance"]) < task.success_threshold

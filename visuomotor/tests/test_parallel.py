@@ -8,8 +8,7 @@ import pytest
 
 from visuomotor import envs
 from visuomotor.controllers import initial_controller
-from visuomotor.parallel import RaySampler
-from visuomotor.sampling import SerialSampler
+from visuomotor.sampling import RaySampler, SerialSampler
 
 
 @pytest.fixture(scope="module")

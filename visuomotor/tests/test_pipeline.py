@@ -22,8 +22,8 @@ from visuomotor.algorithms.badmm_gps import FULLY_CONNECTED
 from visuomotor.config import from_dict
 from visuomotor.evaluation import condition_groups
 from visuomotor.gps.observations import policy_inputs
-from visuomotor.pipeline import METHODS, Pipeline, PoseSettings, run_pipeline
 from visuomotor.policy import GaussianPolicy, TrainingSettings, fit
+from visuomotor.reproduce.pipeline import METHODS, Pipeline, PoseSettings, run_pipeline
 from visuomotor.runs import Run
 from visuomotor.train import train
 

@@ -53,7 +53,7 @@ def test_peg2d_inserts_within_a_few_iterations():
 def test_the_true_model_ablation_linearises_mujoco_around_the_samples_mean():
     """dynamics.source = "true_model": the LQR step sees MuJoCo's finite-difference
     linearisation along the samples' mean, not the fit (whose residual spread it keeps)."""
-    from visuomotor.algorithms.ilqg import true_dynamics
+    from visuomotor.envs.linearization import true_dynamics
 
     task = envs.make("peg2d", horizon=30)
     config = from_dict({"name": "t", "task": "peg2d",

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from visuomotor import envs
-from visuomotor.algorithms.trajectory_only import task_cost
-from visuomotor.costs import CostInputs
+from visuomotor.costs import CostInputs, task_cost
 from visuomotor.envs import Observation, rollout
 
 

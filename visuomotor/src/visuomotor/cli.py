@@ -204,6 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # Offscreen rendering without a display (what every command that simulates needs),
+    # set before any command loads MuJoCo.
+    os.environ.setdefault("MUJOCO_GL", "egl")
     from visuomotor import compilation_cache
 
     compilation_cache.enable()  # later commands and Ray workers skip XLA's compiles
@@ -211,7 +214,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     from visuomotor.config import ConfigError, load_config
     from visuomotor.train import train
 
@@ -282,9 +284,8 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _ilqg(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     from visuomotor import envs
-    from visuomotor.algorithms.ilqg import ilqg_reference
+    from visuomotor.reproduce.ilqg_line import ilqg_reference
 
     if args.task not in envs.names():
         print(f"visuomotor: error: unknown task {args.task!r}. Fix: one of "
@@ -313,98 +314,23 @@ def _ilqg(args: argparse.Namespace) -> int:
 
 
 def _pretrain_pose(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import time
+    from visuomotor.reproduce.pose import PoseExperiment, run_pose_experiment
 
-    import numpy as np
-    from tqdm import tqdm
-
-    from visuomotor import envs
-    from visuomotor import pose_pretraining as pp
-    from visuomotor.policy.vision import HEADS, MIN_IMAGE_SIZE, parameter_count
-    from visuomotor.viz import feature_point_figure, plot_pose_errors
-
-    heads = list(HEADS) if args.heads == "all" else [h.strip() for h in args.heads.split(",")]
-    unknown = [h for h in heads if h not in HEADS]
-    problems = []
-    if unknown:
-        problems.append(f"--heads: unknown {', '.join(unknown)}; choose from "
-                        f"{', '.join(HEADS)} or all")
-    if args.task not in envs.names():
-        problems.append(f"task {args.task!r}: choose one of {', '.join(envs.names())}")
-    if args.scene_images < 0:
-        problems.append("--scene-images must be 0 or more")
-    if args.images < 10:
-        problems.append("--images must be at least 10 (a fifth is held out)")
-    if args.steps < 1:
-        problems.append("--steps must be at least 1")
-    if args.image_size < MIN_IMAGE_SIZE:
-        problems.append(f"--image-size must be at least {MIN_IMAGE_SIZE} (the convolutions "
-                        "need it)")
+    heads = None if args.heads == "all" else tuple(h.strip() for h in args.heads.split(","))
+    experiment = PoseExperiment(task=args.task, heads=heads, images=args.images,
+                                steps=args.steps, image_size=args.image_size,
+                                scene_images=args.scene_images, seed=args.seed,
+                                out=args.output or Path("runs") / f"pose_{args.task}")
+    problems = experiment.problems()
     if problems:
         for p in problems:
             print(f"visuomotor: error: {p}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    task = envs.make(args.task)
-    if task.hole_body is None:
-        print(f"visuomotor: error: task {args.task!r} has no target that moves (pick a "
-              "task whose conditions place a target, e.g. arm7_cube)", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    out = args.output or Path("runs") / f"pose_{args.task}"
-    out.mkdir(parents=True, exist_ok=True)
-
-    with tqdm(total=args.images, desc="rendering", unit="image", disable=args.quiet) as bar:
-        data = pp.collect(task, args.images, args.image_size, seed=args.seed,
-                          progress=lambda i: bar.update())
-    train_data, test_data = data.split(0.2)
-    # Held-out images in each distractor scene of the task's test conditions (never
-    # trained on): how the heads generalise, the point of the spatial softmax.
-    scenes = list(dict.fromkeys(c.scene for c in task.test_conditions if c.scene != "plain"))
-    scene_data = {}
-    if args.scene_images:
-        for k, scene in enumerate(scenes):
-            scene_data[scene] = pp.collect(task, args.scene_images, args.image_size,
-                                           seed=args.seed + 1 + k, scene=scene)
-    guess = np.linalg.norm((test_data.poses - train_data.poses.mean(axis=0))
-                           .reshape(len(test_data), -1, 3), axis=-1).mean()
-    results = {"task": args.task, "images": args.images, "image_size": args.image_size,
-               "steps": args.steps, "seed": args.seed, "test_images": len(test_data),
-               "scene_images": args.scene_images if scene_data else 0,
-               "mean_guess_cm": 100 * float(guess), "heads": {}}
-    for head in heads:
-        start = time.perf_counter()
-        with tqdm(total=args.steps, desc=head, unit="step", disable=args.quiet) as bar:
-            model = pp.train(train_data, head, pp.PoseTrainingSettings(steps=args.steps,
-                                                                        seed=args.seed),
-                             progress=lambda i, loss: bar.update())
-        test_err, train_err = pp.point_errors(model, test_data), pp.point_errors(model,
-                                                                                train_data)
-        model.save(out / f"pose_{head}.npz")
-        if head == "spatial_softmax":  # where its 32 feature points go on 4 test images
-            shown = test_data.images[:4]
-            feature_point_figure(shown, np.asarray(model.regressor.trunk.feature_points(
-                shown)), out / "feature_points.png")
-        results["heads"][head] = {
-            "test_cm_mean": 100 * float(test_err.mean()),
-            "test_cm_std": 100 * float(test_err.std()),
-            "train_cm_mean": 100 * float(train_err.mean()),
-            "parameters": parameter_count(model.regressor),
-            "scenes_cm": {scene: 100 * float(pp.point_errors(model, d).mean())
-                          for scene, d in scene_data.items()},
-            "seconds": time.perf_counter() - start}
-        in_scenes = "".join(f", {s} {v:.2f}" for s, v in
-                            results["heads"][head]["scenes_cm"].items())
-        print(f"{head:16s} test {100 * test_err.mean():.2f} +- {100 * test_err.std():.2f} cm"
-              f"  (train {100 * train_err.mean():.2f} cm{in_scenes})", flush=True)
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    plot_pose_errors(results, out / "pose_errors.png")
-    print(f"{out}: results.json, pose_errors.png; guessing the mean pose: "
-          f"{results['mean_guess_cm']:.2f} cm")
+    run_pose_experiment(experiment, progress=not args.quiet)
     return EXIT_OK
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     import numpy as np
 
     from visuomotor import envs
@@ -444,9 +370,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _pipeline(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     from visuomotor.config import ConfigError, load_config
-    from visuomotor.pipeline import Pipeline, PoseSettings, run_pipeline
+    from visuomotor.reproduce.pipeline import Pipeline, PoseSettings, run_pipeline
 
     try:
         if args.pose_images < 10 or args.pose_steps < 1:
@@ -464,9 +389,13 @@ def _pipeline(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    from visuomotor.compare import load_comparison, only_methods, only_seeds, run_comparisons
     from visuomotor.config import ConfigError
+    from visuomotor.reproduce.comparison import (
+        load_comparison,
+        only_methods,
+        only_seeds,
+        run_comparisons,
+    )
 
     try:
         comparisons = [load_comparison(path) for path in args.files]

@@ -87,7 +87,7 @@ class InitialControllerConfig:
     #: at x0) to the LQR holding controller; without it gravity on unactuated or
     #: uncompensated bodies pulls the arm away from x0.
     hold_torque: bool = True
-    #: Start from a demonstration instead (`visuomotor.demonstrations`: iLQG with the
+    #: Start from a demonstration instead (`visuomotor.algorithms.demonstrations`: iLQG with the
     #: true model by continuation, stabilised by its own linear feedback; the walker),
     #: with `initial_variance` as its covariance; its stages and iLQG iterations per stage.
     demonstration: bool = False
@@ -192,7 +192,7 @@ class BaselineConfig:
 @dataclass(frozen=True)
 class SamplingConfig:
     #: Ray actors running rollouts (one simulator each); 0 samples in this process.
-    #: Samples are the same either way (visuomotor.parallel).
+    #: Samples are the same either way (visuomotor.sampling).
     workers: int = 0
     #: An existing Ray cluster ("auto", "ray://head:10001", "127.0.0.1:6379"); empty:
     #: start Ray on this machine when workers > 0.

@@ -47,12 +47,15 @@ from __future__ import annotations
 import abc
 import dataclasses
 from collections.abc import Sequence
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import jax
 import jax.numpy as jnp
 
 from visuomotor.pytree import pytree_dataclass
+
+if TYPE_CHECKING:
+    from visuomotor.envs import Task
 
 Penalty = Literal["l2", "l12", "log"]
 Ramp = Literal["constant", "linear", "quadratic", "final_only"]
@@ -415,3 +418,19 @@ __all__ = [
     "ramp_weights",
     "residual_penalty",
 ]
+
+
+def task_cost(task: Task, condition: int) -> SumCost:
+    """The task's cost for one condition: 1/2 wu |u|^2 + wp * rho(ee - target)
+    (if wp > 0) + 1/2 sum_i w_i (x_i - target_i)^2 (if the task has state weights)."""
+    c = task.cost
+    terms = [ActionCost(weights=c.wu)]
+    if c.wp > 0:
+        terms.append(EndEffectorCost(target=jnp.asarray(task.target(condition)),
+                                     weights=jnp.asarray(task.ee_weights()), penalty=c.penalty,
+                                     alpha=c.alpha, l2_weight=c.wp * c.l2,
+                                     l1_weight=c.wp * c.l1, log_weight=c.wp * c.log))
+    if c.state_weights:
+        terms.append(StateCost(target=jnp.asarray(c.state_target),
+                               weights=jnp.asarray(c.state_weights), penalty="l2"))
+    return SumCost(terms)

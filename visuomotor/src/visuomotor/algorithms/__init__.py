@@ -4,11 +4,11 @@ with the true model, and the prior methods of the paper's comparison (CEM, RWR, 
 PILCO; CEM and RWR on networks too)."""
 
 from visuomotor.algorithms.badmm_gps import BADMMGPS, MDGPS, DualGradientGPS
-from visuomotor.algorithms.ilqg import ILQGResult, ilqg, ilqg_reference, true_dynamics
+from visuomotor.algorithms.ilqg import ILQGResult, ilqg
 from visuomotor.algorithms.network_search import NetworkPolicySearch
 from visuomotor.algorithms.pilco import PILCO
 from visuomotor.algorithms.policy_search import PolicySearch
-from visuomotor.algorithms.trajectory_only import TrajectoryOptimization, task_cost
+from visuomotor.algorithms.trajectory_only import TrajectoryOptimization
 
 __all__ = [
     "BADMMGPS",
@@ -21,10 +21,7 @@ __all__ = [
     "PolicySearch",
     "TrajectoryOptimization",
     "ilqg",
-    "ilqg_reference",
     "make_algorithm",
-    "task_cost",
-    "true_dynamics",
 ]
 
 

@@ -28,12 +28,10 @@ from visuomotor.controllers import (
     initial_controller,
 )
 from visuomotor.costs import (
-    ActionCost,
     CostExpansion,
     CostInputs,
-    EndEffectorCost,
-    StateCost,
     SumCost,
+    task_cost,
 )
 from visuomotor.dynamics import (
     GMMPrior,
@@ -44,22 +42,6 @@ from visuomotor.dynamics import (
 )
 from visuomotor.envs import Observation, Task, make_agent
 from visuomotor.sampling import SampleBatch, SerialSampler
-
-
-def task_cost(task: Task, condition: int) -> SumCost:
-    """The task's cost for one condition: 1/2 wu |u|^2 + wp * rho(ee - target)
-    (if wp > 0) + 1/2 sum_i w_i (x_i - target_i)^2 (if the task has state weights)."""
-    c = task.cost
-    terms = [ActionCost(weights=c.wu)]
-    if c.wp > 0:
-        terms.append(EndEffectorCost(target=jnp.asarray(task.target(condition)),
-                                     weights=jnp.asarray(task.ee_weights()), penalty=c.penalty,
-                                     alpha=c.alpha, l2_weight=c.wp * c.l2,
-                                     l1_weight=c.wp * c.l1, log_weight=c.wp * c.log))
-    if c.state_weights:
-        terms.append(StateCost(target=jnp.asarray(c.state_target),
-                               weights=jnp.asarray(c.state_weights), penalty="l2"))
-    return SumCost(terms)
 
 
 @jax.jit
@@ -104,7 +86,7 @@ def make_sampler(config: ExperimentConfig, task: Task, agent):
         raise ValueError(f"sampling.workers = {s.workers}: use 0 (serial) or more")
     if s.workers == 0:
         return SerialSampler(agent)
-    from visuomotor.parallel import RaySampler
+    from visuomotor.sampling import RaySampler
 
     return RaySampler(task, s.workers, s.ray_address or None,
                       image_size=getattr(agent, "image_size", None))
@@ -206,8 +188,8 @@ class TrajectoryOptimization:
         return conditions
 
     def _demonstration(self, c: int) -> LinearGaussianController:
-        """Condition c's demonstration (iLQG by continuation, `visuomotor.demonstrations`)."""
-        from visuomotor.demonstrations import DemonstrationSettings, cached_demonstration
+        """Condition c's demonstration (iLQG by continuation, `algorithms.demonstrations`)."""
+        from visuomotor.algorithms.demonstrations import DemonstrationSettings, cached_demonstration
 
         ic = self.config.initial_controller
         settings = DemonstrationSettings(stages=ic.demonstration_stages,
@@ -291,7 +273,7 @@ class TrajectoryOptimization:
         """The ablation `dynamics.source = "true_model"`: MuJoCo's own linearisation
         around the samples' mean, with the fitted residual covariance (the spread the
         expected costs and the KL bound see)."""
-        from visuomotor.algorithms.ilqg import true_dynamics
+        from visuomotor.envs.linearization import true_dynamics  # loads MuJoCo
 
         true = true_dynamics(self.task, c, np.asarray(x).mean(0), np.asarray(u).mean(0),
                              agent=self.agent)

@@ -109,7 +109,7 @@ class Task:
     target_offsets: tuple[tuple[float, float, float], ...] = ()
     success_threshold: float = 0.1  # tip-to-hole-bottom distance for success
     cost: CostParams = field(default_factory=CostParams)
-    #: The cost a demonstration is made on (`visuomotor.demonstrations`; None: `cost`).
+    #: The cost a demonstration is made on (`visuomotor.algorithms.demonstrations`; None: `cost`).
     #: The paper's walker demonstration came from elsewhere and its cost is not the
     #: task's: ours is iLQG's, on a cost that also holds the torso up.
     demonstration_cost: CostParams | None = None

@@ -1,5 +1,5 @@
 """Importing Ray the way every Ray user here needs it (the rollout actors of
-`visuomotor.parallel`, the runs of `visuomotor.compare`).
+`sampling.on_ray`, the runs of `reproduce.comparison`).
 
 Ray workers run in the driver's environment (this machine's, or the one the cluster was
 started in): Ray's uv integration, on by default under `uv run`, would make every

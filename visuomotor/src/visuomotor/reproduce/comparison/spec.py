@@ -1,4 +1,5 @@
-"""The paper's comparison with prior policy search methods (Figures 4-5), rerunnable.
+"""The comparison's files and runs: what a comparison file says (`load_comparison`),
+the run configs of its sweeps and final seeds, and how a finished run scores.
 
 A comparison file (`experiments/compare/<task>.toml`) names a task's shared settings
 (`[base]`, keys as in any experiment file), the seeds, and the methods, each a set of
@@ -8,15 +9,6 @@ overrides of the base with, optionally, a sweep of its free parameters:
     label = "CEM, 20 samples"
     config = {baseline = {method = "cem"}, algorithm = {samples_per_condition = 20}}
     sweep = {"baseline.elite_fraction" = [0.1, 0.2, 0.4]}
-
-`run_comparisons` trains every setting of every sweep on the sweep seeds, picks each
-method's best setting (the lowest final distance, mean over those seeds and the
-conditions), trains it on the remaining seeds, and writes the report: curves of the
-distance vs total samples (mean and range over seeds), the iLQG-with-the-true-model
-line, and a table of final distances and wall times. Every run is an ordinary run
-folder (`visuomotor train` would make the same): finished runs are skipped and
-interrupted ones resumed, so the same command continues a grid. With `ray=True` the
-runs go to Ray workers, one core each.
 """
 
 from __future__ import annotations
@@ -25,7 +17,6 @@ import copy
 import dataclasses
 import json
 import re
-import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,11 +25,7 @@ from typing import Any
 import numpy as np
 
 from visuomotor.config import ConfigError, ExperimentConfig, from_dict
-
-#: One thread per run: the grid's parallelism is across runs (XLA's threads would fight).
-SINGLE_THREADED = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false "
-                                "intra_op_parallelism_threads=1", "MUJOCO_GL": "egl"}
-
+from visuomotor.runs import Run
 
 #: What a method's curve and final value measure: the distance of its samples (the
 #: controllers' rollouts), or of its network alone (`metric = "policy_distance"`: guided
@@ -227,63 +214,8 @@ def final_distance(metrics: list[dict[str, Any]], metric: str = "distance") -> f
     return float(np.mean(metrics[-1][metric])) if metrics else float("inf")
 
 
-# -- running ------------------------------------------------------------------------------
-
-
-def _run_one(config: ExperimentConfig, runs_dir: str) -> str:
-    """Train `config` to its last iteration (resuming a partial run); the run's path."""
-    from visuomotor.runs import Run
-    from visuomotor.train import train
-
-    run = Run(Path(runs_dir) / config.name)
-    done = len(run.metrics()) >= config.algorithm.iterations
-    if not done:
-        train(config, runs_dir, resume=run.checkpoint_path.exists(), progress=False,
-              video=False)
-    return str(run.path)
-
-
-def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers: int,
-             ray_address: str | None, progress: bool) -> None:
-    from tqdm import tqdm
-
-    bar = tqdm(total=len(configs), desc="runs", unit="run", disable=not progress,
-               dynamic_ncols=True)
-    if not ray:
-        for config in configs:
-            bar.set_postfix_str(config.name)
-            _run_one(config, str(runs_dir))
-            bar.update(1)
-        bar.close()
-        return
-    from visuomotor import compilation_cache
-    from visuomotor.ray_env import import_ray
-
-    ray_module = import_ray()
-
-    started = not ray_module.is_initialized()
-    if started:
-        ray_module.init(address=ray_address, num_cpus=None if ray_address else workers,
-                        include_dashboard=False, log_to_driver=False,
-                        runtime_env={"env_vars": {**SINGLE_THREADED,
-                                                  **compilation_cache.child_environment()}})
-    try:
-        remote = ray_module.remote(num_cpus=1, max_retries=1)(_run_one)
-        pending = [remote.remote(c, str(runs_dir.resolve())) for c in configs]
-        while pending:
-            finished, pending = ray_module.wait(pending, num_returns=1)
-            ray_module.get(finished)  # raises the run's error, if any
-            bar.update(1)
-    finally:
-        bar.close()
-        if started:  # its workers hold a simulator and JAX each: give the memory back
-            ray_module.shutdown()
-
-
 def run_metrics(runs_dir: Path, spec: RunSpec) -> list[dict[str, Any]]:
     """The metrics of a spec's run (empty if it has not started)."""
-    from visuomotor.runs import Run
-
     return Run(runs_dir / spec.config.name).metrics()
 
 
@@ -308,40 +240,3 @@ def final_specs(comparison: Comparison, runs_dir: Path) -> list[RunSpec]:
     return [RunSpec(comparison.name, m, best[m.slug], s,
                     run_config(comparison, m, best[m.slug], s))
             for m in comparison.methods for s in comparison.seeds]
-
-
-def run_comparisons(comparisons: list[Comparison], out: str | Path, *, ray: bool = False,
-                    workers: int = 2, ray_address: str | None = None,
-                    progress: bool = True) -> dict[str, Any]:
-    """Sweeps, then the best settings on every seed, then the report (module docstring)."""
-    out = Path(out)
-    runs_dir = out / "runs"
-    start = time.perf_counter()
-    _execute([s.config for c in comparisons for s in sweep_specs(c)], runs_dir, ray, workers,
-             ray_address, progress)
-    done = {s.config.name for c in comparisons for s in sweep_specs(c)}
-    rest = [s.config for c in comparisons for s in final_specs(c, runs_dir)
-            if s.config.name not in done]
-    _execute(rest, runs_dir, ray, workers, ray_address, progress)
-    references = {c.name: _ilqg_line(c, out) for c in comparisons if c.ilqg_reference}
-    seconds = time.perf_counter() - start
-    with (out / "invocations.jsonl").open("a", encoding="utf-8") as f:
-        # the grid may take several invocations (it resumes): the report sums them
-        f.write(json.dumps({"comparisons": [c.name for c in comparisons],
-                            "seconds": seconds, "ray": ray, "workers": workers}) + "\n")
-    from visuomotor.compare_report import write_report
-
-    return write_report(comparisons, out, references, seconds)
-
-
-def _ilqg_line(comparison: Comparison, out: Path) -> dict[str, Any]:
-    """iLQG with the true model on the comparison's task (cached in out/)."""
-    path = out / f"ilqg_{comparison.name}.json"
-    if path.exists():
-        return json.loads(path.read_text())
-    from visuomotor.algorithms import ilqg_reference
-
-    options = comparison.base.get("task_options", {})
-    result = ilqg_reference(comparison.task, iterations=comparison.ilqg_iterations, **options)
-    path.write_text(json.dumps(result, indent=2))
-    return result

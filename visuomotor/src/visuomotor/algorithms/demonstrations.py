@@ -126,7 +126,7 @@ def stabilise(task: Task, condition: int, x_bar: np.ndarray, u_bar: np.ndarray,
               settings: DemonstrationSettings, agent=None) -> LinearGaussianController:
     """Time-varying LQR that tracks (x_bar (T, dX), u_bar (T, dU)) on the true model
     linearised along it; the returned controller reproduces the trajectory exactly."""
-    from visuomotor.algorithms.ilqg import true_dynamics
+    from visuomotor.envs.linearization import true_dynamics
     from visuomotor.trajopt import QuadraticCost, lqr_backward
 
     T, dX, dU = task.T, task.dX, task.dU
@@ -167,10 +167,11 @@ def cached_demonstration(task: Task, condition: int, settings: DemonstrationSett
     where = os.environ.get(CACHE_ENV, "")
     if where == "off":
         return demonstration(task, condition, settings, agent=agent)[0]
-    ilqg_module = importlib.import_module("visuomotor.algorithms.ilqg")
+    code = [Path(importlib.import_module(name).__file__).read_text() for name in (
+        "visuomotor.algorithms.ilqg", "visuomotor.envs.linearization")]
     digest = hashlib.sha256()
     for part in (repr(task), str(condition), repr(settings), task.model_path.read_text(),
-                 Path(__file__).read_text(), Path(ilqg_module.__file__).read_text()):
+                 Path(__file__).read_text(), *code):
         digest.update(part.encode())
     base = Path(where) if where else compilation_cache.default_dir().parent / "demonstrations"
     path = base / f"{task.name}-{condition}-{digest.hexdigest()[:20]}.npz"

@@ -1,4 +1,5 @@
-"""Sampling linear-Gaussian controllers on any `Agent` (see `visuomotor.envs.rollout`).
+"""Sampling linear-Gaussian controllers on any `Agent`, in this process (see
+`visuomotor.envs.rollout`).
 
 Controllers are applied in numpy: a rollout is a sequential loop of small matrix-vector
 products, where dispatching JAX operations one at a time would cost more than the math.

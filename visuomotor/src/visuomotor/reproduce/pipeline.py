@@ -45,6 +45,7 @@ from visuomotor.evaluation import (
 from visuomotor.gps import network_rollout
 from visuomotor.gps.observations import policy_inputs
 from visuomotor.policy import GaussianPolicy
+from visuomotor.reproduce.pose import PoseExperiment, run_pose_experiment
 from visuomotor.runs import Run
 
 #: The methods compared, in the order of the paper's Figure 9.
@@ -144,19 +145,12 @@ def run_pipeline(pipeline: Pipeline, *, progress: bool = True,
 
 
 def _pretrain_pose(pipeline: Pipeline, progress: bool) -> None:
-    from visuomotor.cli import main
-
     last = pipeline.phases[-1]
-    g = last.gps
-    argv = ["pretrain-pose", last.task, "--images", str(pipeline.pose.images),
-            "--steps", str(pipeline.pose.steps), "--image-size", str(g.image_size),
-            "--scene-images", str(pipeline.pose.scene_images),
-            "--heads", g.head, "--seed", str(last.seed),
-            "-o", str(pipeline.pose_dir)]
-    if not progress:
-        argv.append("--quiet")
-    if main(argv) != 0:
-        raise RuntimeError(f"pose pretraining failed: visuomotor {' '.join(argv)}")
+    run_pose_experiment(PoseExperiment(
+        task=last.task, out=pipeline.pose_dir, heads=(last.gps.head,),
+        images=pipeline.pose.images, steps=pipeline.pose.steps,
+        image_size=last.gps.image_size, scene_images=pipeline.pose.scene_images,
+        seed=last.seed), progress=progress)
 
 
 def evaluate_methods(pipeline: Pipeline) -> dict[str, list[NetworkResult]]:

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from visuomotor.compare import (
+from visuomotor.reproduce.comparison.spec import (
     Comparison,
     best_settings,
     final_distance,

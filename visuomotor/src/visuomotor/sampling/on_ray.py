@@ -17,8 +17,8 @@ import numpy as np
 
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.envs import Rollout, Task, make_agent, rollout
-from visuomotor.ray_env import import_ray
-from visuomotor.sampling import SampleBatch, exploration_noise
+from visuomotor.sampling.ray_env import import_ray
+from visuomotor.sampling.serial import SampleBatch, exploration_noise
 
 
 class _RolloutWorker:
