@@ -34,8 +34,9 @@ test-python:
 	echo "visuomotor tests: exit $$visuomotor; capeval tests: exit $$capeval_status"; \
 	exit $$(( visuomotor || capeval_status ))
 
-lint: sync  ## ruff over both products
+lint: sync  ## ruff over both products; the import contracts of pyproject.toml (layers, no cycles)
 	$(UV) run --no-sync ruff check capeval visuomotor
+	$(UV) run --no-sync lint-imports
 
 capeval-serve: sync  ## run the evaluation server with its demo challenge (SQLite file)
 	$(UV) run --no-sync capeval serve

@@ -60,7 +60,7 @@ def _consistent(sessions, ids) -> None:
 
 def _worker(database_url, *extra):
     return subprocess.Popen(
-        [sys.executable, "-m", "capeval.server.worker", "--database-url", database_url,
+        [sys.executable, "-m", "capeval.worker", "--database-url", database_url,
          *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1", "CAPEVAL_LOG_FORMAT": "text"})
 

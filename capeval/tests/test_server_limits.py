@@ -97,7 +97,7 @@ def _run_worker(database_url: str, ids: list[int], **environment) -> str:
         jobs.enqueue(submission_id)
     jobs.close()
     worker = subprocess.run(
-        [sys.executable, "-m", "capeval.server.worker", "--database-url", database_url,
+        [sys.executable, "-m", "capeval.worker", "--database-url", database_url,
          "--until-empty"], capture_output=True, text=True, timeout=300,
         env={**os.environ, "CAPEVAL_LOG_FORMAT": "text",
              **{k: str(v) for k, v in environment.items()}})
@@ -171,7 +171,7 @@ def test_a_worker_killed_on_every_attempt_gives_up_after_the_limit(database_url,
 def _worker(database_url: str, environment: dict) -> subprocess.Popen:
     """A `capeval worker` that hands on the jobs of workers silent for a second."""
     return subprocess.Popen(
-        [sys.executable, "-m", "capeval.server.worker", "--database-url", database_url,
+        [sys.executable, "-m", "capeval.worker", "--database-url", database_url,
          "--stalled-after", "1"], env=environment,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 

@@ -52,7 +52,7 @@ def test_procrastinate_two_worker_processes_share_the_queue(database_url, sessio
         jobs.enqueue(i)
     jobs.close()
     workers = [subprocess.Popen(
-        [sys.executable, "-m", "capeval.server.worker", "--database-url", database_url,
+        [sys.executable, "-m", "capeval.worker", "--database-url", database_url,
          "--until-empty"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"}) for _ in range(2)]
     deadline = time.monotonic() + 180
@@ -87,7 +87,7 @@ def test_the_app_on_postgresql_leaves_scoring_to_worker_processes(database_url, 
                                                results_json())})
         [sub] = response.json()["submissions"]
         worker = subprocess.run(
-            [sys.executable, "-m", "capeval.server.worker", "--database-url", database_url,
+            [sys.executable, "-m", "capeval.worker", "--database-url", database_url,
              "--until-empty"], capture_output=True, text=True, timeout=120)
         assert worker.returncode == 0, worker.stdout + worker.stderr
         scored = client.get(f"/api/submissions/{sub['id']}", headers=bearer(tokens["alpha"]))

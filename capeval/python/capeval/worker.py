@@ -1,6 +1,6 @@
 """A scoring worker process for the PostgreSQL back-end, the same as `capeval worker`:
 
-    python -m capeval.server.worker --database-url postgresql+psycopg://.../capeval
+    python -m capeval.worker --database-url postgresql+psycopg://.../capeval
 
 Start as many as you like, on any machines that reach the database; they share one
 procrastinate queue. Stops on SIGINT/SIGTERM after its running job (or, with

@@ -6,24 +6,18 @@ exist (404, not 403, so ids of other teams' submissions reveal nothing).
 
 from __future__ import annotations
 
-import logging
-
-from fastapi import HTTPException, Request
+from fastapi import HTTPException
 from sqlalchemy import select
 from sqlalchemy.orm import Session, selectinload
 
-from capeval.server.api.deps import Principal
+from capeval.server.auth import Principal
 from capeval.server.models import (
     Challenge,
     ReferenceSet,
     Split,
     Submission,
-    Team,
     unpack_json,
 )
-from capeval.server.services.uploads import submit
-
-log = logging.getLogger(__name__)
 
 
 def challenge_or_404(session: Session, slug: str) -> Challenge:
@@ -91,26 +85,3 @@ def per_image_scores(sub: Submission, reference_set: str | None) -> tuple[str, l
     records = [{"image_id": int(i), **values}
                for i, values in unpack_json(score.per_image).items()]
     return score.reference_set.name, records
-
-
-def submit_and_enqueue(request: Request, session: Session, principal: Principal,
-                       challenge: Challenge, filename: str, data: bytes,
-                       **fields) -> list[Submission]:
-    """Receive an upload for the caller's team, commit, enqueue the scoring jobs; returns
-    the new submissions. Raises `SubmissionRefused` (nothing stored)."""
-    state = request.app.state
-    team = session.get(Team, principal.team_id)
-    try:
-        subs = submit(session, team, challenge, filename or "results.json", data,
-                      max_bytes=state.settings.max_upload_bytes,
-                      max_caption_chars=state.settings.max_caption_chars, **fields)
-        session.commit()
-    except BaseException:
-        session.rollback()
-        raise
-    ids = [sub.id for sub in subs]
-    for submission_id in ids:
-        state.queue.enqueue(submission_id)
-    log.info("received submissions %s", ids,
-             extra={"team": team.name, "challenge": challenge.slug, "submissions": ids})
-    return subs

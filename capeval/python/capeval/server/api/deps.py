@@ -12,36 +12,16 @@ from __future__ import annotations
 import hashlib
 import hmac
 from collections.abc import AsyncIterator, Iterator
-from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session
 
+from capeval.server.auth import ANONYMOUS, Principal
 from capeval.server.models import Role
 from capeval.server.tokens import lookup_token
 
 COOKIE = "capeval_token"
-
-
-@dataclass(frozen=True)
-class Principal:
-    """Who is asking: anonymous (role None), a team (with its id and name) or an admin."""
-
-    role: Role | None = None
-    team_id: int | None = None
-    team_name: str | None = None
-    token_prefix: str | None = None
-
-    @property
-    def is_admin(self) -> bool:
-        return self.role is Role.ADMIN
-
-    def may_see_team(self, team_id: int) -> bool:
-        return self.is_admin or (self.role is Role.TEAM and self.team_id == team_id)
-
-
-ANONYMOUS = Principal()
 
 
 async def session_slot(request: Request) -> AsyncIterator[None]:

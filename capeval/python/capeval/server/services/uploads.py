@@ -11,12 +11,14 @@ its headers claim. Every problem is reported at once.
 from __future__ import annotations
 
 import io as _io
+import logging
 import re
 import zipfile
 import zlib
 
 from sqlalchemy.orm import Session
 
+from capeval.server.auth import Principal
 from capeval.server.models import Challenge, Submission, Team
 from capeval.server.services.submissions import (
     MAX_CAPTION_CHARS,
@@ -28,6 +30,8 @@ from capeval.server.services.submissions import (
 
 #: captions_<split>_<method>_results.json, as on the COCO evaluation server.
 RESULTS_NAME = re.compile(r"^captions_(?P<split>[A-Za-z0-9]+)_(?P<method>[\w.-]+)_results\.json$")
+
+log = logging.getLogger(__name__)
 
 
 def split_files(filename: str, data: bytes, *,
@@ -167,3 +171,26 @@ def check_description(method_name: str, description: str, paper_url: str | None)
                             f"an http:// or https:// link (e.g. https://arxiv.org/abs/...)")
     if problems:
         raise SubmissionRefused(422, problems)
+
+
+def submit_and_enqueue(session: Session, principal: Principal, challenge: Challenge,
+                       filename: str, data: bytes, *, settings, queue,
+                       **fields) -> list[Submission]:
+    """Receive an upload for the caller's team, commit, enqueue the scoring jobs on
+    `queue` (the app's); returns the new submissions. Raises `SubmissionRefused`
+    (nothing stored). `settings` bounds the upload (max_upload_bytes, max_caption_chars)."""
+    team = session.get(Team, principal.team_id)
+    try:
+        subs = submit(session, team, challenge, filename or "results.json", data,
+                      max_bytes=settings.max_upload_bytes,
+                      max_caption_chars=settings.max_caption_chars, **fields)
+        session.commit()
+    except BaseException:
+        session.rollback()
+        raise
+    ids = [sub.id for sub in subs]
+    for submission_id in ids:
+        queue.enqueue(submission_id)
+    log.info("received submissions %s", ids,
+             extra={"team": team.name, "challenge": challenge.slug, "submissions": ids})
+    return subs

@@ -29,6 +29,7 @@ from capeval.server.api.deps import (
     principal_for,
 )
 from capeval.server.models import Challenge, Role, Split, Status
+from capeval.server.services import uploads
 from capeval.server.services.leaderboards import (
     DEFAULT_SORT,
     METRIC_KEYS,
@@ -163,9 +164,11 @@ def submit_form(slug: str, request: Request, session: SessionDep,
     form = {"split": split, "method_name": method_name, "description": description,
             "paper_url": paper_url}
     try:
-        crud.submit_and_enqueue(request, session, principal, challenge, file.filename, data,
-                                split=split or None, method_name=method_name,
-                                description=description, paper_url=paper_url or None)
+        uploads.submit_and_enqueue(session, principal, challenge, file.filename, data,
+                                   settings=request.app.state.settings,
+                                   queue=request.app.state.queue, split=split or None,
+                                   method_name=method_name, description=description,
+                                   paper_url=paper_url or None)
     except SubmissionRefused as refusal:
         return _render(request, "submit.html", principal, status_code=refusal.status,
                        challenge=challenge, problems=refusal.problems, form=form)

@@ -13,6 +13,7 @@ from capeval.evaluation import DISPLAY_NAMES
 from capeval.server import crud
 from capeval.server.api.deps import SessionDep, SignedInDep, TeamDep
 from capeval.server.api.schemas import DescriptionIn, SubmissionOut, SubmissionsOut
+from capeval.server.services import uploads
 from capeval.server.services.leaderboards import (
     NotPublishable,
     publish,
@@ -55,9 +56,11 @@ def upload(request: Request, slug: str, session: SessionDep, principal: TeamDep,
     # database work must not block the event loop that serves the other requests.
     challenge = crud.challenge_or_404(session, slug)
     data = file.file.read(request.app.state.settings.max_upload_bytes + 1)
-    subs = crud.submit_and_enqueue(request, session, principal, challenge, file.filename,
-                                   data, split=split or None, method_name=method_name,
-                                   description=description, paper_url=paper_url or None)
+    subs = uploads.submit_and_enqueue(session, principal, challenge, file.filename, data,
+                                      settings=request.app.state.settings,
+                                      queue=request.app.state.queue, split=split or None,
+                                      method_name=method_name, description=description,
+                                      paper_url=paper_url or None)
     return SubmissionsOut(submissions=_many(session, subs))
 
 
