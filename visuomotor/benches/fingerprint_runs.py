@@ -27,36 +27,6 @@ from pathlib import Path
 
 WALL_CLOCK = ("seconds", "wall_time")
 
-REDUCED_GRID = """
-name = "tiny"
-title = "Octopus, 15 steps"
-seeds = [0, 1]
-sweep_seeds = [0]
-ilqg_iterations = 2
-
-[base]
-task = "octopus"
-task_options = {horizon = 15}
-dynamics = {prior = "none"}
-initial_controller = {stiffness = 0.0, initial_variance = 0.1, hold_torque = false}
-
-[[methods]]
-label = "GPS, GMM prior (5)"
-config = {algorithm = {iterations = 2, samples_per_condition = 5}, dynamics = {prior = "gmm"}}
-
-[[methods]]
-label = "CEM (10)"
-config = {baseline = {method = "cem"}, algorithm = {iterations = 2, samples_per_condition = 10}}
-sweep = {"baseline.elite_fraction" = [0.2, 0.5]}
-
-[[methods]]
-label = "RWR, network (5)"
-metric = "policy_distance"
-[methods.config]
-baseline = {method = "rwr", policy = "network"}
-gps = {hidden = [10], train_steps = 50}
-algorithm = {iterations = 2, samples_per_condition = 5}
-"""
 
 
 def fingerprint(metrics: Path) -> str:
@@ -81,8 +51,9 @@ def main() -> int:
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
            "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
     cli = [sys.executable, "-m", "visuomotor.cli"]
-    grid = args.out / "tiny.toml"
-    grid.write_text(REDUCED_GRID)
+    grid = experiments / "smoke" / "compare_tiny.toml"
+    if not grid.exists():  # a checkout from before the file: the grid is the same
+        grid = Path(__file__).resolve().parents[1] / "experiments" / "smoke" / grid.name
     commands = [
         [*cli, "train", str(experiments / "peg2d.toml"), "--runs-dir", str(args.out / "runs")],
         [*cli, "train", str(experiments / "peg2d_badmm.toml"), "--iterations", "3",

@@ -17,36 +17,7 @@ from visuomotor.reproduce.comparison import (
     sweep_specs,
 )
 
-REDUCED = """
-name = "tiny"
-title = "Octopus, 15 steps"
-seeds = [0, 1]
-sweep_seeds = [0]
-ilqg_iterations = 2
-
-[base]
-task = "octopus"
-task_options = {horizon = 15}
-dynamics = {prior = "none"}
-initial_controller = {stiffness = 0.0, initial_variance = 0.1, hold_torque = false}
-
-[[methods]]
-label = "GPS, GMM prior (5)"
-config = {algorithm = {iterations = 2, samples_per_condition = 5}, dynamics = {prior = "gmm"}}
-
-[[methods]]
-label = "CEM (10)"
-config = {baseline = {method = "cem"}, algorithm = {iterations = 2, samples_per_condition = 10}}
-sweep = {"baseline.elite_fraction" = [0.2, 0.5]}
-
-[[methods]]
-label = "RWR, network (5)"
-metric = "policy_distance"
-[methods.config]
-baseline = {method = "rwr", policy = "network"}
-gps = {hidden = [10], train_steps = 50}
-algorithm = {iterations = 2, samples_per_condition = 5}
-"""
+REDUCED = (Path(__file__).parents[1] / "experiments" / "smoke" / "compare_tiny.toml").read_text()
 
 
 def _write(tmp_path: Path, text: str) -> Path:
