@@ -3,7 +3,7 @@ PYTHON ?= python3
 UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 CARGO_MANIFEST := capeval/Cargo.toml
 
-.PHONY: help bootstrap sync test test-rust test-python lint capeval-serve capeval-demo visuomotor-demo visuomotor-cube visuomotor-compare bench clean
+.PHONY: help bootstrap sync test test-fast test-rust test-python lint capeval-serve capeval-demo visuomotor-demo visuomotor-cube visuomotor-compare bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -17,6 +17,9 @@ sync: bootstrap  ## create .venv with both products (builds the Rust core) and t
 
 test: sync lint test-rust test-python  ## set up and run every test (what CI runs)
 
+test-fast: sync  ## every Python test not marked slow, both products at once (minutes)
+	@$(MAKE) --no-print-directory test-python PYTEST_ARGS='-m "not slow"'
+
 test-rust:
 	cargo test --manifest-path $(CARGO_MANIFEST) --workspace --quiet
 
@@ -25,9 +28,9 @@ test-rust:
 # the 2 cores: visuomotor's streams, capeval's is printed when both are done.
 test-python:
 	@mkdir -p test-artifacts
-	@MUJOCO_GL=egl $(UV) run --no-sync pytest capeval/tests > test-artifacts/pytest-capeval.log 2>&1 & \
+	@MUJOCO_GL=egl $(UV) run --no-sync pytest capeval/tests $(PYTEST_ARGS) > test-artifacts/pytest-capeval.log 2>&1 & \
 	capeval=$$!; \
-	MUJOCO_GL=egl $(UV) run --no-sync pytest visuomotor/tests; visuomotor=$$?; \
+	MUJOCO_GL=egl $(UV) run --no-sync pytest visuomotor/tests $(PYTEST_ARGS); visuomotor=$$?; \
 	wait $$capeval; capeval_status=$$?; \
 	echo "===== capeval tests (also in test-artifacts/pytest-capeval.log) ====="; \
 	cat test-artifacts/pytest-capeval.log; \
