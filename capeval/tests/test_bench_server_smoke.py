@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[1] / "benches" / "bench_server_load.py"
 ROW = r"\| {phase} \| {kind} \| [\d,]+ \| 0 \| "
 
@@ -24,6 +26,7 @@ def run_bench(data: Path, *args: str) -> str:
     return out.stdout
 
 
+@pytest.mark.slow
 def test_bench_server_load_tiny(coco_data_dir):
     text = run_bench(coco_data_dir, "--readers", "5", "--requests-per-reader", "4",
                      "--submissions", "2", "--published", "2", "--images", "50")
@@ -39,6 +42,7 @@ def test_bench_server_load_tiny(coco_data_dir):
     assert "total errors: 0;" in text, text
 
 
+@pytest.mark.slow
 def test_bench_server_more_readers_than_threads_and_connections(coco_data_dir):
     text = run_bench(coco_data_dir, "--readers", "80", "--requests-per-reader", "3",
                      "--submissions", "1", "--published", "1", "--images", "50",

@@ -62,6 +62,7 @@ def _quiet_load(path):
     return _quiet_call(lambda: COCO(str(path)))
 
 
+@pytest.mark.slow
 def test_eval_dictionaries_equal_pycocoevalcaps(java_available):
     """COCOEvalCap's `eval` and `imgToEval` hold pycocoevalcap's numbers (its tokenizer
     and scorers run here on the same files; SPICE aside, which needs a download)."""

@@ -96,6 +96,7 @@ def check_flows(ours: tuple, theirs: tuple) -> None:
 
 
 @pytest.mark.usefixtures("java_available", "meteor")
+@pytest.mark.slow
 def test_scorer_flow_equals_pycocoevalcaps_on_fakecap1000(coco_data_dir):
     ours, theirs = both_flows(coco_data_dir / "captions_val2014.json",
                               coco_data_dir / "results_val2014_fakecap1000.json")

@@ -96,6 +96,7 @@ def test_the_hiding_works(without, tmp_path):
     (["submit", "--token", "cpe_x", "--challenge", "coco-demo", str(RESULTS)],
      SERVER_MODULES, "client", "httpx"),
 ])
+@pytest.mark.slow
 def test_a_verb_without_its_extra_says_which_to_install_in_one_line(
         without, tmp_path, args, hidden, extra, module):
     out = capeval(*args, env=without(*hidden), cwd=tmp_path)
@@ -136,6 +137,7 @@ def test_scoring_without_meteor_needs_no_extra(without, tmp_path):
     assert "1000 images scored" in out.stdout and "CIDEr-D" in out.stdout
 
 
+@pytest.mark.slow
 def test_the_server_extra_serves_and_scores_on_sqlite_without_postgresql_drivers(
         without, tmp_path):
     env = without(*POSTGRES_MODULES)

@@ -61,6 +61,7 @@ def test_exact_stem_and_synonym_statistics_equal_the_jars(java_available, meteor
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
 
 
+@pytest.mark.slow
 def test_all_modules_statistics_equal_the_jars(java_available, meteor, fakecap):
     from oracle import meteor_jar_stats
 
@@ -85,6 +86,7 @@ def _ours(meteor, hyps, refs):
     return meteor.compute_score({i: refs[i] for i in ids}, {i: [hyps[i]] for i in ids})
 
 
+@pytest.mark.slow
 def test_fakecap_corpus_and_per_image_meteor_equal_pycocoevalcaps(java_available, meteor,
                                                                   fakecap):
     hyps, refs = fakecap

@@ -48,6 +48,7 @@ def _save(page, text: str) -> None:
 
 
 @pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+@pytest.mark.slow
 def test_annotators_caption_and_the_organiser_exports_the_campaign(
         browser, sessions, database_url, tmp_path, artifacts):
     tokens = _setup(sessions)

@@ -180,6 +180,7 @@ def test_serve_help_names_the_settings(capsys):
     assert "CAPEVAL_DATABASE_URL" in text and "--no-demo" in text
 
 
+@pytest.mark.slow
 def test_serve_starts_with_the_demo_and_its_printed_token_works(tmp_path):
     import re
     import subprocess

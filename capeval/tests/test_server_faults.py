@@ -144,6 +144,7 @@ def test_a_server_killed_mid_job_and_restarted_scores_everything_once(
 
 
 @pytest.mark.parametrize("database_url", ["postgresql"], indirect=True)
+@pytest.mark.slow
 def test_jobs_queued_while_no_worker_runs_are_scored_when_one_starts(database_url, sessions):
     jobs = ProcrastinateQueue(database_url)
     jobs.ensure_schema()

@@ -71,6 +71,7 @@ def test_the_caption_limit_is_a_setting(database_url, sessions):
         "Fix: submit one sentence per image"]
 
 
+@pytest.mark.slow
 def test_a_job_over_its_memory_limit_fails_alone_with_the_reason(database_url, sessions):
     huge = queued_submission(sessions, results=_huge_results())
     others = [queued_submission(sessions) for _ in range(2)]
@@ -135,6 +136,7 @@ def test_a_job_whose_worker_died_each_time_is_not_started_again(database_url, se
 
 
 @pytest.mark.parametrize("database_url", ["postgresql"], indirect=True)
+@pytest.mark.slow
 def test_a_worker_killed_on_every_attempt_gives_up_after_the_limit(database_url, sessions):
     """The real thing: each worker is killed while it scores the submission; after
     CAPEVAL_SCORING_MAX_ATTEMPTS of them the next worker fails it and scores the rest."""

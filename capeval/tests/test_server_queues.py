@@ -43,6 +43,7 @@ def test_in_process_queue_scores_and_recovers_after_a_restart(sessions):
 
 
 @pytest.mark.parametrize("database_url", ["postgresql"], indirect=True)
+@pytest.mark.slow
 def test_procrastinate_two_worker_processes_share_the_queue(database_url, sessions):
     jobs = ProcrastinateQueue(database_url)
     jobs.ensure_schema()
@@ -70,6 +71,7 @@ def test_procrastinate_needs_postgresql(tmp_path):
 
 
 @pytest.mark.parametrize("database_url", ["postgresql"], indirect=True)
+@pytest.mark.slow
 def test_the_app_on_postgresql_leaves_scoring_to_worker_processes(database_url, sessions):
     from fastapi.testclient import TestClient
     from server_data import bearer, make_challenge, results_json

@@ -51,6 +51,7 @@ def _fill(path: str, values: dict[str, str]) -> str:
     return re.sub(r"\{(\w+)\}", lambda m: values[m.group(1)], path)
 
 
+@pytest.mark.slow
 def test_no_route_reveals_private_references_or_private_per_image_scores(server):
     client, tokens = server
     sub = _upload(client, tokens["alpha"], "captions_test2014_x_results.json",

@@ -16,6 +16,7 @@ def _config(name="gps", iterations=2):
                       "gps": {"method": "badmm", "train_steps": 300}})
 
 
+@pytest.mark.slow
 def test_badmm_gps_trains_and_evaluates_the_network(tmp_path):
     run = train(_config(), tmp_path, progress=False, video=False)
     metrics = run.metrics()
@@ -43,6 +44,7 @@ def test_badmm_gps_resumes(tmp_path):
     assert [m["iteration"] for m in run.metrics()] == [0, 1]
 
 
+@pytest.mark.slow
 def test_mirror_descent_gps_runs_without_duals(tmp_path):
     """MDGPS on the same pieces: no duals (none logged); after the
     first iteration the trajectory step's KL is to the linearised network; the policy

@@ -138,6 +138,7 @@ def test_pseudo_rollouts_follow_the_fitted_dynamics():
 
 
 @pytest.mark.parametrize("method", ["cem", "rwr", "reps", "reps_pseudo"])
+@pytest.mark.slow
 def test_each_method_lowers_the_octopus_cost(method, tmp_path):
     from visuomotor.config import from_dict
     from visuomotor.train import train

@@ -42,6 +42,7 @@ def test_the_holding_controller_is_pd_toward_the_start():
     assert (np.asarray(ctrl.K[0]) @ x + np.asarray(ctrl.k[0]))[0] == pytest.approx(-10.0)
 
 
+@pytest.mark.slow
 def test_a_short_demonstration_stands_and_reproduces_its_trajectory():
     """One second of the walker: the first stage balances it where joint PD alone lets
     it fall; the controller, rolled out without noise, retraces iLQG's nominal."""

@@ -70,6 +70,7 @@ def test_weighted_regression_follows_the_weighted_samples():
 
 
 @pytest.mark.parametrize("method", ["cem", "rwr"])
+@pytest.mark.slow
 def test_each_network_method_lowers_the_octopus_cost(method, tmp_path):
     from visuomotor.config import from_dict
     from visuomotor.train import train

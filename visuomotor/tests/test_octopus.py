@@ -74,6 +74,7 @@ def test_the_base_turns_the_whole_arm(task, agent):
     assert obs.ee[1] > 0.5
 
 
+@pytest.mark.slow
 def test_every_target_is_reachable_by_ilqg_with_the_true_model(task):
     from visuomotor.reproduce.ilqg_line import ilqg_reference
 

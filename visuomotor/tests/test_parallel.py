@@ -23,6 +23,7 @@ def _controller(task):
                               state_order=agent.actuated_state_order())
 
 
+@pytest.mark.slow
 def test_ray_and_serial_sampling_agree_bit_for_bit(task):
     controller = _controller(task)
     key = jax.random.PRNGKey(7)
@@ -41,6 +42,7 @@ def test_zero_workers_is_refused(task):
         RaySampler(task, workers=0)
 
 
+@pytest.mark.slow
 def test_training_with_ray_workers_matches_serial_training(tmp_path):
     """Two iterations of `visuomotor train` on peg2d, serial and on 2 Ray workers: the
     same metrics (distances, costs, KL, eta) to the last bit, and the run can resume
@@ -64,6 +66,7 @@ def test_training_with_ray_workers_matches_serial_training(tmp_path):
     assert len(resumed.metrics()) == 3
 
 
+@pytest.mark.slow
 def test_sampling_on_an_existing_ray_cluster(task):
     """A Ray head started beforehand (as on a cluster), reached by its address."""
     import os

@@ -81,6 +81,7 @@ def test_moments_are_differentiable(gp):
     np.testing.assert_allclose(g, fd, rtol=1e-3, atol=5e-4)
 
 
+@pytest.mark.slow
 def test_propagated_moments_agree_with_sampling_the_same_model():
     """A GP of a damped oscillator's changes, a linear controller with noise: the moments
     PILCO propagates over 15 steps against 20,000 rollouts that draw each change from
@@ -113,6 +114,7 @@ def test_propagated_moments_agree_with_sampling_the_same_model():
     np.testing.assert_allclose(covs[-1], np.cov(joint.T), atol=0.01, rtol=0.1)
 
 
+@pytest.mark.slow
 def test_an_iteration_pools_the_rollouts_and_lowers_the_predicted_cost():
     """PILCO on 2D insertion for 10 steps: the GP draws from every condition's
     transitions (at most gp_points of them), and each controller's optimisation lowers

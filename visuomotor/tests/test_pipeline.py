@@ -58,6 +58,7 @@ def test_the_full_state_network_sees_the_block_relative_to_the_hole():
                       envs.make("swimmer"))
 
 
+@pytest.mark.slow
 def test_a_phase_starts_from_another_runs_controllers(tmp_path):
     first = train(_config("first"), tmp_path, progress=False, video=False)
     then = _config("then").replace(initial_controller=dataclasses.replace(

@@ -59,12 +59,14 @@ def test_train_writes_a_run_and_resumes(tmp_path):
         assert c["mean_success"] == (c["mean_distance"] < result["success_threshold"])
 
 
+@pytest.mark.slow
 def test_bad_config_is_reported_with_the_key(tmp_path):
     (tmp_path / "bad.toml").write_text('name = "x"\ntask = "peg2d"\n[algorithm]\nitrations = 2\n')
     out = visuomotor("train", "bad.toml", cwd=tmp_path)
     assert out.returncode == 2 and "algorithm.itrations" in out.stderr
 
 
+@pytest.mark.slow
 def test_ilqg_reference_line_on_a_plot(tmp_path):
     out = visuomotor("ilqg", "peg2d", "--conditions", "1", "--iterations", "1",
                      "--horizon", "30", "--quiet", "-o", "ref.json", cwd=tmp_path)

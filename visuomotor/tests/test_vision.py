@@ -127,6 +127,7 @@ def test_policy_standardises_the_configuration_only_and_round_trips(tmp_path):
     np.testing.assert_array_equal(np.asarray(loaded.mean(obs)), np.asarray(policy.mean(obs)))
 
 
+@pytest.mark.slow
 def test_pose_regression_learns_where_a_bright_spot_is():
     """The spatial softmax finds a spot: regression on 64 images of a white square on
     black, its centre in [-1, 1]^2, brings the error well below guessing the mean."""
