@@ -4,17 +4,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from visuomotor.algorithms.ilqg import (
-    Trajectory,
-    ilqg,
-    optimize,
-    task_rollout,
-)
+from visuomotor.algorithms.ilqg import ilqg, task_rollout
 from visuomotor.costs import CostExpansion, task_cost
 from visuomotor.dynamics import LinearDynamics
 from visuomotor.envs import make, make_agent
 from visuomotor.envs.linearization import true_dynamics
 from visuomotor.reproduce.ilqg_line import ilqg_reference
+from visuomotor.trajopt.ilqg import Trajectory, optimize
 
 
 def _random_trajectory(task, agent, steps, seed=0, scale=3.0):

@@ -168,7 +168,7 @@ def cached_demonstration(task: Task, condition: int, settings: DemonstrationSett
     if where == "off":
         return demonstration(task, condition, settings, agent=agent)[0]
     code = [Path(importlib.import_module(name).__file__).read_text() for name in (
-        "visuomotor.algorithms.ilqg", "visuomotor.envs.linearization")]
+        "visuomotor.algorithms.ilqg", "visuomotor.trajopt.ilqg", "visuomotor.envs.linearization")]
     digest = hashlib.sha256()
     for part in (repr(task), str(condition), repr(settings), task.model_path.read_text(),
                  Path(__file__).read_text(), *code):

@@ -4,6 +4,7 @@
 on eta around a maximum-entropy LQR backward pass on c/eta - log p_prev (`lqr`), a
 forward pass of the state-action Gaussian (`forward`) and the closed-form KL (`kl`);
 `step_size` adapts epsilon's multiplier from predicted vs actual improvement.
+`ilqg` is iLQG as a pure optimiser over callables (rollout, linearisation, expansion).
 
 Cost expansions are taken in absolute coordinates (x, u); one taken around a trajectory
 (as `visuomotor.costs` gives it) is re-centred first with `absolute_expansion`.
