@@ -18,12 +18,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from visuomotor.algorithms.badmm_gps import BADMMGPS
 from visuomotor.algorithms.demonstrations import DemonstrationSettings, demonstration
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.envs import make_agent
 from visuomotor.envs.walker import walker
-from visuomotor.gps import PolicyInputs
+from visuomotor.gps import PolicyInputs, network_alone
 from visuomotor.policy import GaussianPolicy, TrainingSettings, fit
 from visuomotor.sampling import sample
 
@@ -71,7 +70,7 @@ def main() -> None:
         split_agent = make_agent(split)
         outcomes = []
         for c in range(split.num_conditions):
-            obs = BADMMGPS._network_alone(policy, split_agent, c, PolicyInputs())
+            obs = network_alone(policy, split_agent, c, PolicyInputs(), split)
             state = "fell" if split.fallen(obs) else "up"
             outcomes.append(f"{split.travelled(obs):+.2f} m ({state})")
         print(f"network alone, {name}: " + ", ".join(outcomes))

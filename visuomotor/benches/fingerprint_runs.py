@@ -2,7 +2,8 @@
 
 Runs, single-threaded (XLA's CPU threads change the last digits):
   1. the README demo: `visuomotor train experiments/peg2d.toml` (20 iterations);
-  2. BADMM guided policy search: `experiments/peg2d_badmm.toml`, 3 iterations;
+  2. guided policy search, 3 iterations each: BADMM (`experiments/peg2d_badmm.toml`),
+     mirror descent (`peg2d_mdgps.toml`) and dual gradient descent (`peg2d_dgd.toml`);
   3. a reduced `visuomotor compare` grid (octopus, 15 steps; GPS, CEM with a sweep, RWR
      on a network; seeds 0 and 1; serial).
 and prints one SHA-256 per metrics.jsonl, of its lines without the wall-clock fields
@@ -56,8 +57,8 @@ def main() -> int:
         grid = Path(__file__).resolve().parents[1] / "experiments" / "smoke" / grid.name
     commands = [
         [*cli, "train", str(experiments / "peg2d.toml"), "--runs-dir", str(args.out / "runs")],
-        [*cli, "train", str(experiments / "peg2d_badmm.toml"), "--iterations", "3",
-         "--runs-dir", str(args.out / "runs")],
+        *([*cli, "train", str(experiments / f"peg2d_{method}.toml"), "--iterations", "3",
+           "--runs-dir", str(args.out / "runs")] for method in ("badmm", "mdgps", "dgd")),
         [*cli, "compare", str(grid), "--out", str(args.out / "compare")],
     ]
     with (args.out / "runs.log").open("w") as log:  # the runs' own summaries

@@ -80,12 +80,46 @@ class Run:
         tmp.replace(self.checkpoint_path)
 
     def load_checkpoint(self) -> Any | None:
+        """The state the last completed iteration saved (None: no checkpoint yet)."""
         if not self.checkpoint_path.exists():
             return None
         with self.checkpoint_path.open("rb") as f:
-            return pickle.load(f)
+            return _CheckpointUnpickler(f, self.checkpoint_path).load()
 
     def truncate_metrics(self, iterations: int) -> None:
         """Keep only the first `iterations` lines (those the checkpoint covers)."""
         kept = [r for r in self.metrics() if r["iteration"] < iterations]
         self.metrics_path.write_text("".join(json.dumps(r) + "\n" for r in kept))
+
+
+#: Classes a checkpoint names that have moved since: (module, name) -> (module, name).
+MOVED_CLASSES = {
+    ("visuomotor.algorithms.trajectory_only", "TrainingState"):
+        ("visuomotor.algorithms.base", "TrainingState"),
+    ("visuomotor.algorithms.trajectory_only", "ConditionState"):
+        ("visuomotor.algorithms.base", "ConditionState"),
+}
+#: Classes whose state has changed shape: a checkpoint holding one cannot be resumed.
+RETIRED_CLASSES = {("visuomotor.algorithms.badmm_gps", "GPSState")}
+
+
+class OldCheckpointError(ValueError):
+    """A checkpoint written by an older visuomotor whose state no longer fits."""
+
+
+class _CheckpointUnpickler(pickle.Unpickler):
+    """Reads checkpoints of older versions: moved classes by their new names; a retired
+    one is a one-line error that says how to go on."""
+
+    def __init__(self, file, path: Path) -> None:
+        super().__init__(file)
+        self.path = path
+
+    def find_class(self, module: str, name: str):
+        if (module, name) in RETIRED_CLASSES:
+            raise OldCheckpointError(
+                f"{self.path} was written by an older visuomotor ({module}.{name}, since "
+                f"split per GPS variant) and cannot be resumed. Fix: rerun without "
+                f"--resume, into another --runs-dir or after deleting {self.path.parent}.")
+        module, name = MOVED_CLASSES.get((module, name), (module, name))
+        return super().find_class(module, name)

@@ -1,9 +1,10 @@
-"""Learning algorithms: trajectory optimisation only (controllers), guided policy search
-(controllers and a network policy: BADMM, mirror descent, dual gradient descent), iLQG
-with the true model, and the prior methods of the paper's comparison (CEM, RWR, REPS,
-PILCO; CEM and RWR on networks too)."""
+"""Learning algorithms, each a `base.Learner`: trajectory optimisation only (controllers),
+guided policy search (`gps`: controllers and a network policy; BADMM, mirror descent,
+dual gradient descent), and the prior methods of the paper's comparison (CEM, RWR, REPS,
+PILCO; CEM and RWR on networks too); iLQG with the true model beside them."""
 
-from visuomotor.algorithms.badmm_gps import BADMMGPS, MDGPS, DualGradientGPS
+from visuomotor.algorithms.base import Learner, TrainingState
+from visuomotor.algorithms.gps import BADMMGPS, MDGPS, DualGradientGPS, GuidedPolicySearch
 from visuomotor.algorithms.ilqg import ILQGResult, ilqg
 from visuomotor.algorithms.network_search import NetworkPolicySearch
 from visuomotor.algorithms.pilco import PILCO
@@ -16,9 +17,12 @@ __all__ = [
     "MDGPS",
     "PILCO",
     "DualGradientGPS",
+    "GuidedPolicySearch",
     "ILQGResult",
+    "Learner",
     "NetworkPolicySearch",
     "PolicySearch",
+    "TrainingState",
     "TrajectoryOptimization",
     "ilqg",
     "make_algorithm",
@@ -30,7 +34,7 @@ GPS_LEARNERS = {"none": TrajectoryOptimization, "badmm": BADMMGPS, "mdgps": MDGP
                 "dgd": DualGradientGPS}
 
 
-def make_algorithm(config, task) -> TrajectoryOptimization:
+def make_algorithm(config, task) -> Learner:
     """The learner `config.baseline.method` names, else the one `config.gps.method` names."""
     if config.baseline.method != "none":
         if config.gps.method != "none":

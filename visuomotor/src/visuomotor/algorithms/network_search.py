@@ -31,9 +31,9 @@ import jax
 import numpy as np
 
 from visuomotor import gps
-from visuomotor.algorithms.trajectory_only import (
+from visuomotor.algorithms.base import (
+    Learner,
     TrainingState,
-    TrajectoryOptimization,
 )
 from visuomotor.baselines import network_updates as updates
 from visuomotor.baselines import weights as rules
@@ -55,7 +55,7 @@ class NetworkSearchState(TrainingState):
     param_std: np.ndarray | None = None
 
 
-class NetworkPolicySearch(TrajectoryOptimization):
+class NetworkPolicySearch(Learner):
     """CEM or RWR (`[baseline] method`) on the `[gps]` full-state network."""
 
     STAGES = ("sampling", "weights", "fit", "evaluation")
@@ -92,7 +92,8 @@ class NetworkPolicySearch(TrajectoryOptimization):
         return NetworkSearchState(**vars(super().initial_state()), policy=policy)
 
     def iterate(self, state: NetworkSearchState) -> dict[str, Any]:
-        start, timings, timed = self._start_iteration()
+        clock = self.start_iteration()
+        timed = clock.timed
         state.key, key = jax.random.split(state.key)
         if state.iteration == 0:
             batches = self._imitate_controllers(state, key, timed)
@@ -100,11 +101,11 @@ class NetworkPolicySearch(TrajectoryOptimization):
             batches = self._cem_step(state, key, timed)
         else:
             batches = self._rwr_step(state, key, timed)
-        record = {"distance": [self._final_distance(c, b) for c, b in enumerate(batches)],
-                  "cost": [float(self._sample_cost(c, b)) for c, b in enumerate(batches)]}
+        record = {"distance": [self.final_distance(c, b) for c, b in enumerate(batches)],
+                  "cost": [float(self.sample_cost(c, b)) for c, b in enumerate(batches)]}
         evaluation = timed("evaluation", gps.network_evaluation, state.policy, self.inputs,
                            self.task, self.agent, self.test_task, self.test_agent)
-        return self._finish_iteration(state, start, timings, record | evaluation)
+        return self.finish_iteration(state, clock, record | evaluation)
 
     def _imitate_controllers(self, state, key, timed) -> list[SampleBatch]:
         """Iteration 0: the network fitted to the initial controllers' samples."""
@@ -134,7 +135,7 @@ class NetworkPolicySearch(TrajectoryOptimization):
                 rollouts[c].append(timed("sampling", gps.network_rollout, state.policy,
                                          self.agent, c, self.inputs))
         batches = [SampleBatch.from_rollouts(r) for r in rollouts]
-        totals = sum(np.asarray(self._step_costs(c, batch)).sum(axis=1)
+        totals = sum(np.asarray(self.batch_step_costs(c, batch)).sum(axis=1)
                      for c, batch in enumerate(batches))
         state.param_mean, state.param_std = timed(
             "weights", updates.elite_gaussian, candidates, totals, b.elite_fraction,
@@ -152,7 +153,7 @@ class NetworkPolicySearch(TrajectoryOptimization):
             batch = SampleBatch.from_rollouts([
                 timed("sampling", gps.network_rollout, state.policy, self.agent, c,
                       self.inputs, lambda obs: None, None, noise) for noise in noises])
-            to_go = rules.cost_to_go(np.asarray(self._step_costs(c, batch)))
+            to_go = rules.cost_to_go(np.asarray(self.batch_step_costs(c, batch)))
             w = timed("weights", rules.rwr_weights, to_go, b.temperature)
             batches.append(batch)
             obs.append(batch.x.reshape(-1, self.task.dX))

@@ -19,9 +19,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from visuomotor.algorithms.trajectory_only import (
+from visuomotor.algorithms.base import (
+    Learner,
     TrainingState,
-    TrajectoryOptimization,
 )
 from visuomotor.baselines.pilco.gp import GPHyperparameters, fit_gp
 from visuomotor.baselines.pilco.lbfgs import lbfgs
@@ -39,7 +39,7 @@ class PILCOState(TrainingState):
     hyper: GPHyperparameters | None = None
 
 
-class PILCO(TrajectoryOptimization):
+class PILCO(Learner):
     STAGES = ("sampling", "gp", "policy")
 
     def initial_state(self) -> PILCOState:
@@ -58,7 +58,8 @@ class PILCO(TrajectoryOptimization):
 
     def iterate(self, state: PILCOState) -> dict[str, Any]:
         cfg = self.config.algorithm
-        start, timings, timed = self._start_iteration()
+        clock = self.start_iteration()
+        timed = clock.timed
         record: dict[str, list[float]] = {k: [] for k in (
             "distance", "cost", "kl", "eta", "step_mult", "predicted_cost_before",
             "predicted_cost")}
@@ -69,8 +70,8 @@ class PILCO(TrajectoryOptimization):
                           cfg.samples_per_condition, keys[c], cfg.noise_sigma)
             batches.append(batch)
             state.rollouts.append((batch.x, batch.u))
-            record["distance"].append(self._final_distance(c, batch))
-            record["cost"].append(float(self._sample_cost(c, batch)))
+            record["distance"].append(self.final_distance(c, batch))
+            record["cost"].append(float(self.sample_cost(c, batch)))
         gp = timed("gp", self._fit_gp, state, gp_key)
         inputs = jnp.asarray(self.gp_inputs())
         for c, (cs, batch) in enumerate(zip(state.conditions, batches, strict=True)):
@@ -82,7 +83,7 @@ class PILCO(TrajectoryOptimization):
             record["predicted_cost"].append(float(after))
             for key, value in (("kl", float("nan")), ("eta", float("nan")), ("step_mult", 1.0)):
                 record[key].append(value)
-        return self._finish_iteration(state, start, timings,
+        return self.finish_iteration(state, clock,
                                       record | {"gp_points": int(gp.inputs.shape[0])})
 
     def _fit_gp(self, state: PILCOState, key):

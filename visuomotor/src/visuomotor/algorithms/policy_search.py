@@ -8,7 +8,7 @@ by cost (`visuomotor.baselines.weights`); refit the controller to the weighted s
 (`visuomotor.baselines.weighted_fit`). REPS with pseudo-samples first fits linear
 dynamics to the rollouts and adds `pseudo_samples` rollouts of the controller on them
 (`visuomotor.baselines.pseudo_samples`). The learner shares sampling, the run folder,
-the metrics and the initial controller with `TrajectoryOptimization`; the dynamics fit
+the metrics and the initial controller with every `Learner`; the dynamics fit
 is used only for pseudo-samples.
 """
 
@@ -20,10 +20,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from visuomotor.algorithms.trajectory_only import (
+from visuomotor.algorithms.base import (
     ConditionState,
+    Learner,
     TrainingState,
-    TrajectoryOptimization,
     step_costs,
 )
 from visuomotor.baselines import weights as rules
@@ -35,7 +35,7 @@ from visuomotor.sampling import SampleBatch
 METHODS = {"cem": "CEM", "rwr": "RWR", "reps": "REPS", "reps_pseudo": "REPS (pseudo-samples)"}
 
 
-class PolicySearch(TrajectoryOptimization):
+class PolicySearch(Learner):
     """CEM, RWR or REPS (`[baseline] method`) on linear-Gaussian controllers."""
 
     STAGES = ("sampling", "pseudo_samples", "weights", "fit")
@@ -47,7 +47,8 @@ class PolicySearch(TrajectoryOptimization):
 
     def iterate(self, state: TrainingState) -> dict[str, Any]:
         cfg = self.config.algorithm
-        start, timings, timed = self._start_iteration()
+        clock = self.start_iteration()
+        timed = clock.timed
         record: dict[str, list[float]] = {k: [] for k in
                                           ("distance", "cost", "kl", "eta", "step_mult")}
         state.key, *keys = jax.random.split(state.key, 2 * self.task.num_conditions + 1)
@@ -58,12 +59,12 @@ class PolicySearch(TrajectoryOptimization):
             w, eta = timed("weights", self._weights, costs)
             cs.controller = timed("fit", fit_controller, x, u, w, cs.controller,
                                   self.config.baseline.ridge, self.config.baseline.min_variance)
-            record["distance"].append(self._final_distance(c, batch))
+            record["distance"].append(self.final_distance(c, batch))
             record["cost"].append(float(np.mean(costs[: batch.num_samples].sum(axis=1))))
             record["kl"].append(float(np.mean(rules.kl_from_uniform(w))))
             record["eta"].append(float(np.mean(eta)) if eta is not None else float("nan"))
             record["step_mult"].append(1.0)
-        return self._finish_iteration(state, start, timings, record)
+        return self.finish_iteration(state, clock, record)
 
     def _weighted_set(self, c: int, cs: ConditionState, batch: SampleBatch, key, timed):
         """The samples to weight and fit: x, u and per-step costs (rows: the rollouts,
@@ -81,7 +82,7 @@ class PolicySearch(TrajectoryOptimization):
     def _pseudo_samples(self, c, cs, x, u, ee, ee_jac, key):
         if cs.prior is not None:
             cs.prior.update(x, u)
-        dynamics, initial = self._fit_dynamics(cs, x, u)
+        dynamics, initial = self.fit_dynamics(cs, x, u)
         px, pu = pseudo_rollouts(cs.controller, dynamics, initial,
                                  self.config.baseline.pseudo_samples, key)
         pee, pjac = linearised_points(px, x, ee, ee_jac)

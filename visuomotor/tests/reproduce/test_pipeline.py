@@ -18,12 +18,12 @@ from flax import nnx
 from visuomotor import envs
 from visuomotor import pose_pretraining as pp
 from visuomotor.algorithms import TrajectoryOptimization
-from visuomotor.algorithms.badmm_gps import FULLY_CONNECTED
-from visuomotor.config import from_dict
+from visuomotor.algorithms.gps import FULLY_CONNECTED
+from visuomotor.config import PoseConfig, from_dict
 from visuomotor.evaluation import condition_groups
 from visuomotor.gps.observations import policy_inputs
 from visuomotor.policy import GaussianPolicy, TrainingSettings, fit
-from visuomotor.reproduce.pipeline import METHODS, Pipeline, PoseSettings, run_pipeline
+from visuomotor.reproduce.pipeline import METHODS, Pipeline, run_pipeline
 from visuomotor.runs import Run
 from visuomotor.train import train
 

@@ -55,6 +55,7 @@ def test_mirror_descent_gps_runs_without_duals(tmp_path):
 
     from visuomotor import envs, trajopt
     from visuomotor.algorithms import MDGPS
+    from visuomotor.algorithms.base import ConditionFit
 
     config = from_dict({"name": "md", "task": "peg2d", "task_options": {"short": 30},
                         "algorithm": {"iterations": 2, "samples_per_condition": 4},
@@ -67,9 +68,9 @@ def test_mirror_descent_gps_runs_without_duals(tmp_path):
     cs = state.conditions[0]
     expansion, dynamics, initial, _ = cs.last
     x = jnp.asarray(algorithm.sampler.sample(0, cs.controller, 4, jax.random.PRNGKey(5)).x)
-    result = algorithm._trajectory_step(state, 0, expansion, dynamics, initial, x,
-                                        cs.controller, 30.0)
-    anchor = algorithm._linearize(state, 0, x)
+    fit = ConditionFit(None, x, expansion, dynamics, initial)
+    result = algorithm.trajectory_step(state, 0, fit, cs.controller, 30.0)
+    anchor = algorithm.linearize(state, 0, x)
     to_network = trajopt.trajectory_kl(result.controller, anchor, result.mu, result.sigma)
     assert float(to_network) == pytest.approx(float(result.kl), rel=1e-9)
     second = algorithm.iterate(state)
@@ -94,14 +95,14 @@ def test_a_failed_trajectory_step_keeps_the_controller(monkeypatch):
     config = _config()
     algorithm = BADMMGPS(config, envs.make("peg2d", short=30))
     state = algorithm.initial_state()
-    step = BADMMGPS._trajectory_step
+    step = BADMMGPS.trajectory_step
 
     def failing_on_condition_1(self, state, c, *args):
         if c == 1:
             raise trajopt.TrajOptError("no eta <= 1e16 gives a positive-definite Quu")
         return step(self, state, c, *args)
 
-    monkeypatch.setattr(BADMMGPS, "_trajectory_step", failing_on_condition_1)
+    monkeypatch.setattr(BADMMGPS, "trajectory_step", failing_on_condition_1)
     before = [cs.controller for cs in state.conditions]
     metrics = algorithm.iterate(state)
     algorithm.close()
@@ -152,15 +153,15 @@ def test_dual_gradient_descent_gps_moves_nu_by_the_kl_and_keeps_lambda_zero():
     state = algorithm.initial_state()
     nu0 = [nu for _, nu in state.duals]
     seen = {}
-    original = algorithm._update_duals
+    original = algorithm.dual_step
 
     def spy(state, c, x, result, update_nu=True):
         seen[c] = trajopt.controller_kl_per_step(
-            state.conditions[c].controller, algorithm._linearize(state, c, x), result.mu,
+            state.conditions[c].controller, algorithm.linearize(state, c, x), result.mu,
             result.sigma)
         original(state, c, x, result, update_nu)
 
-    algorithm._update_duals = spy
+    algorithm.dual_step = spy
     metrics = algorithm.iterate(state)
     for c, (lam, nu) in enumerate(state.duals):
         np.testing.assert_array_equal(lam, 0.0)
@@ -183,8 +184,8 @@ def test_the_policy_step_replays_the_last_iterations_samples():
     algorithm = make_algorithm(config, envs.make("peg2d", short=20))
     state = algorithm.initial_state()
     sizes = []
-    original = algorithm._policy_step
-    algorithm._policy_step = lambda st, samples: (
+    original = algorithm.policy_step
+    algorithm.policy_step = lambda st, samples: (
         sizes.append([x.shape[0] for x, _ in samples]), original(st, samples))[1]
     for _ in range(3):
         algorithm.iterate(state)

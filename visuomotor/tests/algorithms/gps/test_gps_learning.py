@@ -12,7 +12,7 @@ from visuomotor import envs
 from visuomotor.algorithms import make_algorithm
 from visuomotor.config import load_config
 
-EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+EXPERIMENTS = Path(__file__).resolve().parents[3] / "experiments"
 
 
 @pytest.mark.slow

@@ -14,7 +14,7 @@ from visuomotor.dynamics.regression import transition_points
 from visuomotor.envs import rollout
 from visuomotor.sampling import controller_policy
 
-EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
 
 
 @pytest.mark.parametrize("name", ["peg2d", "peg3d", "arm7_peg"])
@@ -76,7 +76,7 @@ def test_the_true_model_ablation_linearises_mujoco_around_the_samples_mean():
     true = true_dynamics(task, 0, x.mean(0), u.mean(0))
     np.testing.assert_allclose(used.F, true.F, atol=1e-9)
     np.testing.assert_allclose(used.f, true.f, atol=1e-9)
-    fitted, _ = algorithm._fit_dynamics(state.conditions[0], x, u)
+    fitted, _ = algorithm.fit_dynamics(state.conditions[0], x, u)
     np.testing.assert_allclose(used.cov, fitted.cov)  # the spread is the fit's
     assert np.abs(np.asarray(used.F) - np.asarray(fitted.F)).max() > 1e-3
     with pytest.raises(ValueError, match=r"dynamics\.source"):

@@ -17,7 +17,7 @@ from visuomotor.reproduce.comparison import (
     sweep_specs,
 )
 
-REDUCED = (Path(__file__).parents[1] / "experiments" / "smoke" / "compare_tiny.toml").read_text()
+REDUCED = (Path(__file__).parents[2] / "experiments" / "smoke" / "compare_tiny.toml").read_text()
 
 
 def _write(tmp_path: Path, text: str) -> Path:
@@ -27,13 +27,13 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 
 def test_every_file_of_the_repository_loads():
-    files = sorted((Path(__file__).parents[1] / "experiments" / "compare").glob("*.toml"))
+    files = sorted((Path(__file__).parents[2] / "experiments" / "compare").glob("*.toml"))
     assert files
     for path in files:
         comparison = load_comparison(path)
         assert len(sweep_specs(comparison)) > len(comparison.methods)
 
-    ablations = sorted((Path(__file__).parents[1] / "experiments" / "ablations").glob("*.toml"))
+    ablations = sorted((Path(__file__).parents[2] / "experiments" / "ablations").glob("*.toml"))
     assert ablations
     for path in ablations:
         assert sweep_specs(load_comparison(path))

@@ -1,0 +1,65 @@
+"""BADMM guided policy search (Section 4 and Appendix A.1 of the paper).
+
+The trajectory step is LQR on c + lambda_t^T u - nu_t log pi (pi the network linearised
+around the condition's samples, with its GMM prior) under KL(p || p_prev) <= epsilon,
+p_prev the controller that drew the samples; the policy step's Lagrangian holds the same
+duals; the dual step moves lambda_t by the controllers' and the network's disagreement
+on the new controller's state-action marginals, and nu_t follows the schedule of
+`gps.update_nu`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+from visuomotor import gps, trajopt
+from visuomotor.algorithms.base import ConditionFit
+from visuomotor.algorithms.gps.base import GPSState, GuidedPolicySearch
+
+
+@dataclass
+class BADMMState(GPSState):
+    #: Per condition: lambda (T, dU) and nu (T,).
+    duals: list[tuple[jax.Array, jax.Array]] | None = None
+
+
+class BADMMGPS(GuidedPolicySearch):
+    """Guided policy search with BADMM duals, on one task."""
+
+    def initial_state(self) -> BADMMState:
+        base = super().initial_state()
+        T, dU = self.task.T, self.task.dU
+        duals = [(jnp.zeros((T, dU)), jnp.full(T, self.config.gps.nu_initial))
+                 for _ in range(self.task.num_conditions)]
+        return BADMMState(**vars(base), duals=duals)
+
+    def trajectory_step(self, state: BADMMState, c: int, fit_c: ConditionFit, previous,
+                        epsilon: float) -> trajopt.TrajOptResult:
+        """LQR on c + lambda^T u - nu log pi under KL(p || previous) <= epsilon."""
+        lam, nu = state.duals[c]
+        cost = gps.trajectory_cost(trajopt.quadratic_cost(fit_c.expansion), lam, nu,
+                                   self.linearize(state, c, fit_c.x))
+        return trajopt.optimize_augmented(cost, fit_c.dynamics, fit_c.initial, previous,
+                                          epsilon, state.conditions[c].eta, nu)
+
+    def dual_step(self, state: BADMMState, c: int, x, result, update_nu: bool = True) -> None:
+        """lambda_t += alpha nu_t (E_p[u_t] - E_pi[u_t]) and (if `update_nu`) the nu
+        schedule, from the new controller's marginals and the network (just trained)
+        linearised around the condition's samples."""
+        cs, (lam, nu) = state.conditions[c], state.duals[c]
+        linear_policy = self.linearize(state, c, x)
+        d_x = self.task.dX
+        controller_mean = result.mu[:, d_x:]
+        policy_mean = (jnp.einsum("tux,tx->tu", linear_policy.K, result.mu[:, :d_x])
+                       + linear_policy.k)
+        kl = trajopt.controller_kl_per_step(cs.controller, linear_policy, result.mu,
+                                            result.sigma)
+        state.duals[c] = (gps.dual_step(lam, nu, controller_mean, policy_mean,
+                                        self.config.gps.alpha),
+                          gps.update_nu(nu, kl) if update_nu else nu)
+
+    def policy_step_duals(self, state: BADMMState):
+        return state.duals
