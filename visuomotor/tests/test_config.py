@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from visuomotor.config import ConfigError, load_config
@@ -87,4 +89,37 @@ def test_the_choices_are_the_registries_names():
     assert set(NETWORK_METHODS) <= set(CONTROLLER_METHODS)
     assert get_args(config.Activation) == tuple(ACTIVATIONS)
     assert get_args(config.VisionHead) == HEADS
-    assert get_args(config.NetworkKind) == NETWORKS
+    assert get_args(config.NetworkKind) == tuple(NETWORKS)
+
+
+def test_the_pose_section_is_typed_and_the_pipeline_follows_it(tmp_path):
+    from visuomotor.reproduce.pipeline import Pipeline
+
+    base = 'name = "e2e"\ntask = "arm7_cube"\n[gps]\nmethod = "badmm"\n'
+    with pytest.raises(ConfigError, match=r"pose\.images = 'many'.*expected int"):
+        load_config(_write(tmp_path, base + 'network = "visuomotor"\n[pose]\nimages = "many"\n'))
+    end_to_end = load_config(_write(tmp_path, base + 'network = "visuomotor"\n'
+                                    "[pose]\nimages = 40\nsteps = 7\n"))
+    assert (end_to_end.pose.images, end_to_end.pose.steps, end_to_end.pose.scene_images) \
+        == (40, 7, 100)
+    full_state = load_config(_write(tmp_path, base.replace("e2e", "fs")
+                                    + 'network = "full_state"\n'))
+    pipeline = Pipeline((full_state, end_to_end), tmp_path / "out")
+    assert pipeline.pose_settings == end_to_end.pose
+    too_few = end_to_end.replace(pose=dataclasses.replace(end_to_end.pose, images=3))
+    with pytest.raises(ValueError, match=r"pose\.images must be at least 10"):
+        Pipeline((full_state, too_few), tmp_path / "out")
+
+
+def test_a_comparison_file_is_typed_by_the_same_loader(tmp_path):
+    from visuomotor.reproduce.comparison.spec import load_comparison
+
+    text = ('name = "c"\nseeds = [0, 1]\n[base]\ntask = "peg2d"\n'
+            '[[methods]]\nlabel = "GPS"\n[[methods]]\nlabel = "CEM"\n')
+    comparison = load_comparison(_write(tmp_path, text))
+    assert comparison.title == "c" and comparison.sweep_seeds == (0,)
+    assert [m.label for m in comparison.methods] == ["GPS", "CEM"]
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) methods\[1\]\.lable"):
+        load_comparison(_write(tmp_path, text.replace('label = "CEM"', 'lable = "CEM"')))
+    with pytest.raises(ConfigError, match=r"seeds\[1\] = 'one' is a str, expected int"):
+        load_comparison(_write(tmp_path, text.replace("[0, 1]", '[0, "one"]')))

@@ -121,16 +121,17 @@ def build_parser() -> argparse.ArgumentParser:
         "  visuomotor pretrain-pose arm7_cube --heads spatial_softmax --steps 500",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     pose.add_argument("task", help="a task with a camera and a moving target, e.g. arm7_cube")
-    pose.add_argument("--images", type=int, default=1000,
-                      help="images rendered, a fifth of them held out (default: 1000)")
+    pose.add_argument("--images", type=int,
+                      help="images rendered, a fifth of them held out (default: 1000, "
+                      "config.PoseConfig's)")
     pose.add_argument("--image-size", type=int, default=64,
                       help="image side in pixels (default: 64; the paper: 240)")
-    pose.add_argument("--steps", type=int, default=2000,
+    pose.add_argument("--steps", type=int,
                       help="Adam steps per head, batches of 25 (default: 2000)")
     pose.add_argument("--heads", default="all",
                       help="comma-separated heads, or all (default: all of "
                       "spatial_softmax, softmax_fc, fc, maxpool_fc)")
-    pose.add_argument("--scene-images", type=int, default=100,
+    pose.add_argument("--scene-images", type=int,
                       help="held-out images in each distractor scene of the task's test "
                       "conditions, never trained on (default: 100; 0: none)")
     pose.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
@@ -160,10 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
                       "(network = 'visuomotor')")
     pipe.add_argument("--out", "-o", type=Path,
                       help="folder for every phase (default: runs/<last config's name>_pipeline)")
-    pipe.add_argument("--pose-images", type=int, default=1000,
-                      help="images for pose pretraining, a fifth held out (default: 1000)")
-    pipe.add_argument("--pose-steps", type=int, default=2000,
-                      help="Adam steps of pose pretraining (default: 2000)")
+    pipe.add_argument("--pose-images", type=int,
+                      help="images for pose pretraining, a fifth held out (default: the "
+                      "end-to-end config's pose.images, 1000 if it has no [pose])")
+    pipe.add_argument("--pose-steps", type=int,
+                      help="Adam steps of pose pretraining (default: its pose.steps, 2000)")
     pipe.add_argument("--quiet", action="store_true", help="no progress bars")
     pipe.set_defaults(run=_pipeline)
     comp = verbs.add_parser(
@@ -317,10 +319,11 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
     from visuomotor.reproduce.pose import PoseExperiment, run_pose_experiment
 
     heads = None if args.heads == "all" else tuple(h.strip() for h in args.heads.split(","))
-    experiment = PoseExperiment(task=args.task, heads=heads, images=args.images,
-                                steps=args.steps, image_size=args.image_size,
-                                scene_images=args.scene_images, seed=args.seed,
-                                out=args.output or Path("runs") / f"pose_{args.task}")
+    given = {"images": args.images, "steps": args.steps, "scene_images": args.scene_images}
+    experiment = PoseExperiment(task=args.task, heads=heads, image_size=args.image_size,
+                                seed=args.seed,
+                                out=args.output or Path("runs") / f"pose_{args.task}",
+                                **{k: v for k, v in given.items() if v is not None})
     problems = experiment.problems()
     if problems:
         for p in problems:
@@ -371,14 +374,17 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def _pipeline(args: argparse.Namespace) -> int:
     from visuomotor.config import ConfigError, load_config
-    from visuomotor.reproduce.pipeline import Pipeline, PoseSettings, run_pipeline
+    from visuomotor.reproduce.pipeline import Pipeline, run_pipeline
 
     try:
-        if args.pose_images < 10 or args.pose_steps < 1:
-            raise ConfigError("--pose-images must be at least 10 and --pose-steps at least 1")
         phases = tuple(load_config(path) for path in args.configs)
+        flags = {"images": args.pose_images, "steps": args.pose_steps}
+        pose = dataclasses.replace(phases[-1].pose,
+                                   **{k: v for k, v in flags.items() if v is not None})
+        if pose.images < 10 or pose.steps < 1:
+            raise ConfigError("--pose-images must be at least 10 and --pose-steps at least 1")
         pipeline = Pipeline(phases, args.out or Path("runs") / f"{phases[-1].name}_pipeline",
-                            PoseSettings(args.pose_images, args.pose_steps))
+                            pose)
     except (ConfigError, ValueError) as error:
         print(f"visuomotor: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

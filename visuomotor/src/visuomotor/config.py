@@ -1,7 +1,8 @@
 """Experiment configs: TOML files typed on load into frozen dataclasses.
 
 Unknown keys and wrong types are errors that name the file, the key and the fix, so a
-typo never silently falls back to a default.
+typo never silently falls back to a default. `build` types any such dataclass from a
+TOML table with the same checks (the comparison files use it too).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any, Literal
 
 from visuomotor import envs
 
-# The choices of the experiment files, checked when a file is loaded (`_check`). The
+# The choices of the experiment files, checked when a file is loaded (`build`). The
 # learners' registry (`algorithms.make_algorithm`) and the networks' (`policy`) are keyed
 # by the same names; tests/test_config.py checks that they agree.
 DynamicsPrior = Literal["gmm", "none"]
@@ -200,6 +201,28 @@ class SamplingConfig:
 
 
 @dataclass(frozen=True)
+class PoseConfig:
+    """Pose pretraining of the vision layers (the pipeline's phase 1, for this
+    experiment's head and image size): images rendered (a fifth held out), Adam steps,
+    and held-out images of each distractor scene (scored, never trained on)."""
+
+    images: int = 1000
+    steps: int = 2000
+    scene_images: int = 100
+
+    def problems(self) -> list[str]:
+        """What is out of range, each with its fix (empty: good to run)."""
+        problems = []
+        if self.images < 10:
+            problems.append("pose.images must be at least 10 (a fifth is held out)")
+        if self.steps < 1:
+            problems.append("pose.steps must be at least 1")
+        if self.scene_images < 0:
+            problems.append("pose.scene_images must be 0 or more")
+        return problems
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     name: str
     task: str
@@ -212,6 +235,7 @@ class ExperimentConfig:
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     gps: GPSConfig = field(default_factory=GPSConfig)
     baseline: BaselineConfig = field(default_factory=BaselineConfig)
+    pose: PoseConfig = field(default_factory=PoseConfig)
 
     def replace(self, **changes: Any) -> ExperimentConfig:
         return dataclasses.replace(self, **changes)
@@ -235,14 +259,18 @@ def load_config(path: str | Path) -> ExperimentConfig:
 
 
 def from_dict(raw: dict[str, Any], source: str = "<config>") -> ExperimentConfig:
-    config = _build(ExperimentConfig, raw, source, "")
+    config = build(ExperimentConfig, raw, source)
     if config.task not in envs.names():
         raise ConfigError(f"{source}: task = {config.task!r} is not a registered task. Fix: "
                           f"use one of {', '.join(repr(n) for n in envs.names())}.")
     return config
 
 
-def _build(cls: type, raw: Any, source: str, prefix: str) -> Any:
+def build(cls: type, raw: Any, source: str, prefix: str = "") -> Any:
+    """`cls` (a dataclass) from the TOML table `raw`: unknown and missing keys, wrong
+    types and choices outside a Literal are `ConfigError`s naming `source`, the key
+    (after `prefix`) and the fix. Nested dataclasses are [sections]; tuples of
+    dataclasses are arrays of tables ([[key]])."""
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: [{prefix.rstrip('.')}] must be a table. Fix: write it "
                           f"as a [section] of key = value lines.")
@@ -262,7 +290,7 @@ def _build(cls: type, raw: Any, source: str, prefix: str) -> Any:
         hint = hints[name]
         key = prefix + name
         if dataclasses.is_dataclass(hint):
-            values[name] = _build(hint, value, source, key + ".")
+            values[name] = build(hint, value, source, key + ".")
         else:
             values[name] = _check(value, hint, source, key)
     return cls(**values)
@@ -281,6 +309,8 @@ def _check(value: Any, hint: Any, source: str, key: str) -> Any:
             raise ConfigError(f"{source}: {key} = {value!r} is {_a(type(value).__name__)}, "
                               f"expected a list. Fix: write it as [a, b, ...].")
         item = typing.get_args(hint)[0]
+        if dataclasses.is_dataclass(item):  # an array of tables
+            return tuple(build(item, v, source, f"{key}[{i}].") for i, v in enumerate(value))
         return tuple(_check(v, item, source, f"{key}[{i}]") for i, v in enumerate(value))
     if origin in (types.UnionType, typing.Union):
         origin = tuple(typing.get_origin(a) or a for a in typing.get_args(hint))

@@ -45,7 +45,7 @@ def test_every_file_of_the_repository_loads():
     (REDUCED.replace("[0.2, 0.5]", "[]"), "non-empty list"),
     (REDUCED.replace("sweep_seeds = [0]", "sweep_seeds = [7]"), "among seeds"),
     (REDUCED.replace('label = "CEM (10)"', 'label = "GPS, GMM prior (5)"'), "share a label"),
-    (REDUCED.replace('metric = "policy_distance"', 'metric = "cost"'), "choose one of"),
+    (REDUCED.replace('metric = "policy_distance"', 'metric = "cost"'), "not a choice"),
 ])
 def test_bad_files_are_refused_before_anything_runs(tmp_path, text, message):
     with pytest.raises(ConfigError, match=message):

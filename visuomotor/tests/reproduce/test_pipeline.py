@@ -140,7 +140,7 @@ def test_the_pipeline_runs_every_phase_and_reports_every_method(tmp_path):
               _config("e2e", iterations=2, method="badmm", network="visuomotor",
                       image_size=SIZE, hidden=[16], train_steps=10,
                       frozen_vision_iterations=1))
-    pipeline = Pipeline(phases, tmp_path, PoseSettings(images=20, steps=5, scene_images=2))
+    pipeline = Pipeline(phases, tmp_path, PoseConfig(images=20, steps=5, scene_images=2))
     summary = run_pipeline(pipeline, progress=False, log=lambda message: None)
 
     configs = pipeline.configs()

@@ -25,9 +25,6 @@ import numpy as np
 from visuomotor.envs import Observation
 from visuomotor.sampling import SampleBatch
 
-#: The networks of `[gps] network` (see `visuomotor.config.GPSConfig`).
-NETWORKS = ("mlp", "full_state", "visuomotor")
-
 
 @dataclass(frozen=True)
 class PolicyInputs:
@@ -88,15 +85,26 @@ class PolicyInputs:
         return o
 
 
+def _state(config, task) -> PolicyInputs:
+    return PolicyInputs()  # o = x
+
+
+def _full_state(config, task) -> PolicyInputs:
+    if not task.ee_in_state or task.hole_body is None:
+        raise ValueError(f"gps.network = 'full_state' needs a task with a target and "
+                         f"its end-effector points in the state; {task.name!r} has "
+                         f"not. Fix: use network = 'mlp'.")
+    return PolicyInputs(config_dim=2 * task.nq, target_points=3 * task.num_points)
+
+
+def _visuomotor(config, task) -> PolicyInputs:
+    return PolicyInputs(config_dim=2 * task.nq, image_size=config.gps.image_size)
+
+
+#: What each `[gps] network` sees, by name (`config.NetworkKind` lists the same names).
+NETWORKS = {"mlp": _state, "full_state": _full_state, "visuomotor": _visuomotor}
+
+
 def policy_inputs(config, task) -> PolicyInputs:
     """What `config.gps.network` sees on `task`."""
-    network = config.gps.network
-    if network == "visuomotor":
-        return PolicyInputs(config_dim=2 * task.nq, image_size=config.gps.image_size)
-    if network == "full_state":
-        if not task.ee_in_state or task.hole_body is None:
-            raise ValueError(f"gps.network = 'full_state' needs a task with a target and "
-                             f"its end-effector points in the state; {task.name!r} has "
-                             f"not. Fix: use network = 'mlp'.")
-        return PolicyInputs(config_dim=2 * task.nq, target_points=3 * task.num_points)
-    return PolicyInputs()
+    return NETWORKS[config.gps.network](config, task)

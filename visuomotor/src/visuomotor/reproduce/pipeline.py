@@ -35,7 +35,7 @@ import numpy as np
 from flax import nnx
 
 from visuomotor import envs, viz
-from visuomotor.config import ExperimentConfig
+from visuomotor.config import ExperimentConfig, PoseConfig
 from visuomotor.evaluation import (
     NetworkResult,
     condition_groups,
@@ -53,25 +53,17 @@ METHODS = ("end_to_end", "pose_features", "pose_prediction")
 
 
 @dataclass(frozen=True)
-class PoseSettings:
-    """Phase 1: images rendered (a fifth held out), Adam steps, and held-out images in
-    each distractor scene (scored, never trained on)."""
-
-    images: int = 1000
-    steps: int = 2000
-    scene_images: int = 100
-
-
-@dataclass(frozen=True)
 class Pipeline:
     """Where everything goes (`out`) and the experiments it runs in order: controller
     and full-state phases (at least one with [gps] network = "full_state"), then the
     end-to-end one (network = "visuomotor"). Each phase starts from the previous one's
-    controllers (`initial_controller.from_run`, unless it names a run)."""
+    controllers (`initial_controller.from_run`, unless it names a run). Pose
+    pretraining follows the end-to-end experiment's [pose] section unless `pose` is
+    given."""
 
     phases: tuple[ExperimentConfig, ...]
     out: Path
-    pose: PoseSettings = PoseSettings()
+    pose: PoseConfig | None = None
 
     def __post_init__(self):
         if len(self.phases) < 2 or self.phases[-1].gps.network != "visuomotor":
@@ -86,6 +78,13 @@ class Pipeline:
         names = [p.name for p in self.phases]
         if len(set(names)) < len(names):
             raise ValueError(f"two phases share a name ({names}): each needs its own run")
+        problems = self.pose_settings.problems()
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    @property
+    def pose_settings(self) -> PoseConfig:
+        return self.pose or self.phases[-1].pose
 
     @property
     def pose_dir(self) -> Path:
@@ -148,8 +147,8 @@ def _pretrain_pose(pipeline: Pipeline, progress: bool) -> None:
     last = pipeline.phases[-1]
     run_pose_experiment(PoseExperiment(
         task=last.task, out=pipeline.pose_dir, heads=(last.gps.head,),
-        images=pipeline.pose.images, steps=pipeline.pose.steps,
-        image_size=last.gps.image_size, scene_images=pipeline.pose.scene_images,
+        images=pipeline.pose_settings.images, steps=pipeline.pose_settings.steps,
+        image_size=last.gps.image_size, scene_images=pipeline.pose_settings.scene_images,
         seed=last.seed), progress=progress)
 
 

@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from visuomotor import envs
 from visuomotor import pose_pretraining as pp
+from visuomotor.config import PoseConfig
 from visuomotor.policy.vision import HEADS, MIN_IMAGE_SIZE, parameter_count
 from visuomotor.viz import feature_point_figure, plot_pose_errors
 
@@ -29,10 +30,10 @@ class PoseExperiment:
     task: str
     out: Path
     heads: tuple[str, ...] | None = None
-    images: int = 1000
-    steps: int = 2000
+    images: int = PoseConfig.images
+    steps: int = PoseConfig.steps
     image_size: int = 64
-    scene_images: int = 100
+    scene_images: int = PoseConfig.scene_images
     seed: int = 0
 
     @property

@@ -20,25 +20,29 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
-from visuomotor.config import ConfigError, ExperimentConfig, from_dict
+from visuomotor.config import ConfigError, ExperimentConfig, build, from_dict
 from visuomotor.runs import Run
 
 #: What a method's curve and final value measure: the distance of its samples (the
 #: controllers' rollouts), or of its network alone (`metric = "policy_distance"`: guided
 #: policy search's network, CEM's and RWR's on a network).
-METRICS = ("distance", "policy_distance")
+Metric = Literal["distance", "policy_distance"]
+METRICS = get_args(Metric)
 
 
 @dataclass(frozen=True)
 class Method:
+    """One [[methods]] table: overrides of the base (`config`, keys as in any
+    experiment file) and, optionally, a sweep of dotted keys over values."""
+
     label: str
-    config: dict[str, Any]
+    config: dict[str, Any] = field(default_factory=dict)
     sweep: dict[str, list[Any]] = field(default_factory=dict)
-    metric: str = "distance"
+    metric: Metric = "distance"
 
     @property
     def slug(self) -> str:
@@ -54,16 +58,21 @@ class Method:
 
 @dataclass(frozen=True)
 class Comparison:
+    """A comparison file, typed by `config.build` (every key below but `source`)."""
+
     name: str
-    title: str
     base: dict[str, Any]
     methods: tuple[Method, ...]
+    #: The report's title (default: the name).
+    title: str = ""
     seeds: tuple[int, ...] = (0, 1, 2)
-    #: The seeds a sweep's settings are compared on (the best then runs on all seeds).
-    sweep_seeds: tuple[int, ...] = (0,)
+    #: The seeds a sweep's settings are compared on (the best then runs on all seeds;
+    #: default: the first seed).
+    sweep_seeds: tuple[int, ...] = ()
     #: Draw the line of iLQG with the true model.
     ilqg_reference: bool = True
     ilqg_iterations: int = 25
+    #: The file it was read from (not a key of the file).
     source: str = ""
 
     @property
@@ -104,41 +113,21 @@ def load_comparison(path: str | Path) -> Comparison:
                           "experiments/compare/") from None
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: not valid TOML: {error}") from None
-    known = {"name", "title", "base", "methods", "seeds", "sweep_seeds", "ilqg_reference",
-             "ilqg_iterations"}
-    unknown = sorted(set(raw) - known)
-    if unknown:
-        raise ConfigError(f"{path}: unknown key(s) {', '.join(unknown)}. Fix: use "
-                          f"{', '.join(sorted(known))}.")
-    for key in ("name", "base", "methods"):
-        if key not in raw:
-            raise ConfigError(f"{path}: missing {key!r}. Fix: add it (see "
-                              "experiments/compare/peg2d.toml).")
-    methods = []
-    for i, m in enumerate(raw["methods"]):
-        where = f"{path}: methods[{i}] ({m.get('label', 'no label')!r})"
-        extra = sorted(set(m) - {"label", "config", "sweep", "metric"})
-        if "label" not in m or extra:
-            raise ConfigError(f"{where}: needs a label, and only label, config, sweep, "
-                              f"metric (found {', '.join(extra) or 'no label'}).")
-        if m.get("metric", "distance") not in METRICS:
-            raise ConfigError(f"{where}: metric {m['metric']!r}: choose one of "
-                              f"{', '.join(METRICS)}")
-        sweep = m.get("sweep", {})
-        for key, values in sweep.items():
+    if "source" in raw:
+        raise ConfigError(f"{path}: unknown key source. Fix: leave it out (it is where the "
+                          "file was read from).")
+    comparison = build(Comparison, raw, str(path))
+    methods, seeds = comparison.methods, comparison.seeds
+    for i, method in enumerate(methods):
+        for key, values in method.sweep.items():
             if not isinstance(values, list) or not values:
-                raise ConfigError(f"{where}: sweep.{key} must be a non-empty list of values")
-        methods.append(Method(m["label"], m.get("config", {}), sweep,
-                              m.get("metric", "distance")))
+                raise ConfigError(f"{path}: methods[{i}] ({method.label!r}): sweep.{key} "
+                                  "must be a non-empty list of values")
     if len({m.slug for m in methods}) != len(methods):
         raise ConfigError(f"{path}: two methods share a label. Fix: label each differently.")
-    seeds = tuple(raw.get("seeds", (0, 1, 2)))
-    comparison = Comparison(
-        name=raw["name"], title=raw.get("title", raw["name"]), base=raw["base"],
-        methods=tuple(methods), seeds=seeds,
-        sweep_seeds=tuple(raw.get("sweep_seeds", seeds[:1])),
-        ilqg_reference=raw.get("ilqg_reference", True),
-        ilqg_iterations=raw.get("ilqg_iterations", 25), source=str(path))
+    comparison = dataclasses.replace(
+        comparison, title=comparison.title or comparison.name,
+        sweep_seeds=comparison.sweep_seeds or seeds[:1], source=str(path))
     if not set(comparison.sweep_seeds) <= set(seeds):
         raise ConfigError(f"{path}: sweep_seeds {list(comparison.sweep_seeds)} must be "
                           f"among seeds {list(seeds)}")
