@@ -138,9 +138,9 @@ jobs:
         if: startsWith(github.ref, 'refs/tags/')
         shell: bash
         run: |
-          version="$(python3 -c 'import tomllib; print(tomllib.load(open("capeval/pyproject.toml", "rb"))["project"]["version"])')"
+          version="$(python3 -c 'import tomllib; print(tomllib.load(open("capeval/Cargo.toml", "rb"))["workspace"]["package"]["version"])')"
           if [ "v$version" != "$GITHUB_REF_NAME" ]; then
-            echo "::error::tag $GITHUB_REF_NAME but capeval/pyproject.toml says version $version"
+            echo "::error::tag $GITHUB_REF_NAME but capeval/Cargo.toml says version $version"
             exit 1
           fi
       - name: Build sdist

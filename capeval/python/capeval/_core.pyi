@@ -3,6 +3,7 @@
 import os
 from typing import Any
 
+__version__: str
 CIDER_SIGMA: float
 
 def tokenize(captions: list[str]) -> list[str]:

@@ -11,7 +11,8 @@ from typing import Any
 from capeval import _core, io
 from capeval.metrics import METRICS, BleuStatistics, Meteor, Metric, per_image_statistics
 
-__version__ = "0.1.0"
+#: The package version: Cargo.toml's, compiled into the core.
+__version__: str = _core.__version__
 
 #: What `evaluate` accepts as references: a COCO annotation file (path, parsed JSON,
 #: bytes, a pycocotools COCO object) or a mapping of image id to captions.
