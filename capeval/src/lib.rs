@@ -6,7 +6,7 @@
 use capeval_core::bleu::BleuStats;
 use capeval_core::cider::{CiderD, DocumentFrequencies, TableError, SIGMA};
 use capeval_core::corpus::{pack, Vocab, MAX_N};
-use capeval_core::evaluate::{self as core, Metrics};
+use capeval_core::evaluate::{self as core, BleuResult, Metric, MetricResult, Metrics};
 use capeval_core::numeric;
 use capeval_core::meteor::normalise::Normaliser;
 use capeval_core::meteor::score::Stats;
@@ -161,64 +161,77 @@ fn evaluate<'py>(
     meteor: Option<&MeteorScorer>,
 ) -> PyResult<Bound<'py, PyDict>> {
     check_pairs(&references, &hypotheses)?;
-    let mut wanted = Metrics::default();
-    for m in &metrics {
-        match m.as_str() {
-            "bleu" => wanted.bleu = true,
-            "rouge_l" => wanted.rouge_l = true,
-            "cider_d" => wanted.cider_d = true,
-            "meteor" => {
-                let scorer = meteor.ok_or_else(|| {
-                    PyValueError::new_err("the meteor metric needs a MeteorScorer (meteor=...)")
-                })?;
-                wanted.meteor = Some(&scorer.meteor);
-            }
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "unknown metric {other:?}; the core computes bleu, meteor, rouge_l, cider_d"
-                )))
-            }
-        }
-    }
+    let chosen = metrics
+        .iter()
+        .map(|name| Metric::from_name(name).ok_or_else(|| unknown_metric(name)))
+        .collect::<PyResult<Vec<Metric>>>()?;
+    let wanted = Metrics::new(&chosen, meteor.map(|s| &s.meteor)).map_err(|_| {
+        PyValueError::new_err("the meteor metric needs a MeteorScorer (meteor=...)")
+    })?;
     let result = py.detach(|| core::evaluate(&references, &hypotheses, wanted, tokenize));
 
     let out = PyDict::new(py);
-    if let Some(b) = result.bleu {
-        let d = PyDict::new(py);
-        d.set_item("corpus", b.corpus)?;
-        d.set_item("totals", stats_dict(py, &b.totals)?)?;
-        // Per-image values as columns (one list per n-gram order): cheap to hand over.
-        let column = |n: usize| b.per_image.iter().map(|s| s[n]).collect::<Vec<f64>>();
-        d.set_item("per_image", (0..4).map(column).collect::<Vec<_>>())?;
-        let stats = PyDict::new(py);
-        let ps = &b.per_image_stats;
-        stats.set_item("testlen", ps.iter().map(|s| s.testlen).collect::<Vec<_>>())?;
-        stats.set_item("reflen", ps.iter().map(|s| s.reflen).collect::<Vec<_>>())?;
-        let by_order = |f: fn(&BleuStats) -> [u64; 4]| {
-            (0..4)
-                .map(|n| ps.iter().map(|s| f(s)[n]).collect::<Vec<_>>())
-                .collect::<Vec<_>>()
+    for (metric, scores) in &result.results {
+        let d = match scores {
+            MetricResult::Bleu(b) => bleu_dict(py, b)?,
+            MetricResult::Meteor(m) => single_dict(py, m.corpus, &m.per_image)?,
+            MetricResult::Mean(s) => single_dict(py, s.corpus, &s.per_image)?,
         };
-        stats.set_item("guess", by_order(|s| s.guess))?;
-        stats.set_item("correct", by_order(|s| s.correct))?;
-        d.set_item("per_image_stats", stats)?;
-        out.set_item("bleu", d)?;
-    }
-    if let Some(m) = result.meteor {
-        let d = PyDict::new(py);
-        d.set_item("corpus", m.corpus)?;
-        d.set_item("per_image", m.per_image)?;
-        out.set_item("meteor", d)?;
-    }
-    for (key, score) in [("rouge_l", result.rouge_l), ("cider_d", result.cider_d)] {
-        if let Some(s) = score {
-            let d = PyDict::new(py);
-            d.set_item("corpus", s.corpus)?;
-            d.set_item("per_image", s.per_image)?;
-            out.set_item(key, d)?;
-        }
+        out.set_item(metric.name(), d)?;
     }
     Ok(out)
+}
+
+fn unknown_metric(name: &str) -> PyErr {
+    let names: Vec<&str> = Metric::ALL.iter().map(|m| m.name()).collect();
+    PyValueError::new_err(format!(
+        "unknown metric {name:?}; the core computes {}", names.join(", ")))
+}
+
+/// A metric with one value per image: `{"corpus": float, "per_image": [float]}`.
+fn single_dict<'py>(py: Python<'py>, corpus: f64, per_image: &[f64])
+                    -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("corpus", corpus)?;
+    d.set_item("per_image", per_image)?;
+    Ok(d)
+}
+
+/// BLEU-1..4 with its statistics: corpus totals, and per image as columns.
+fn bleu_dict<'py>(py: Python<'py>, b: &BleuResult) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("corpus", &b.corpus)?;
+    d.set_item("totals", stats_dict(py, &b.totals)?)?;
+    // Per-image values as columns (one list per n-gram order): cheap to hand over.
+    let column = |n: usize| b.per_image.iter().map(|s| s[n]).collect::<Vec<f64>>();
+    d.set_item("per_image", (0..4).map(column).collect::<Vec<_>>())?;
+    let stats = PyDict::new(py);
+    let ps = &b.per_image_stats;
+    stats.set_item("testlen", ps.iter().map(|s| s.testlen).collect::<Vec<_>>())?;
+    stats.set_item("reflen", ps.iter().map(|s| s.reflen).collect::<Vec<_>>())?;
+    let by_order = |f: fn(&BleuStats) -> [u64; 4]| {
+        (0..4)
+            .map(|n| ps.iter().map(|s| f(s)[n]).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    };
+    stats.set_item("guess", by_order(|s| s.guess))?;
+    stats.set_item("correct", by_order(|s| s.correct))?;
+    d.set_item("per_image_stats", stats)?;
+    Ok(d)
+}
+
+/// `capeval._core.METRICS`: what `Metric::info` says of each metric, in report order.
+fn metric_table(py: Python<'_>) -> PyResult<Bound<'_, PyTuple>> {
+    let rows = Metric::ALL.iter().map(|m| {
+        let info = m.info();
+        let d = PyDict::new(py);
+        d.set_item("name", info.name)?;
+        d.set_item("keys", PyTuple::new(py, info.keys)?)?;
+        d.set_item("display_names", PyTuple::new(py, info.display_names)?)?;
+        d.set_item("scorer", info.scorer)?;
+        Ok(d)
+    }).collect::<PyResult<Vec<_>>>()?;
+    PyTuple::new(py, rows)
 }
 
 /// `numpy.mean` of `values` (pairwise summation), as the official corpus means are taken.
@@ -447,6 +460,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CiderDCorpus>()?;
     m.add_class::<CiderDocumentFrequencies>()?;
     m.add_function(wrap_pyfunction!(numpy_mean, m)?)?;
+    m.add("METRICS", metric_table(m.py())?)?;
     m.add("CIDER_SIGMA", SIGMA)?;
     m.add("METEOR_CACHE_FORMAT", meteor::tables::FORMAT_VERSION)?;
     Ok(())

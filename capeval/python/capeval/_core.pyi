@@ -1,9 +1,18 @@
 """Type stubs of the Rust extension `capeval._core` (see capeval/src/lib.rs)."""
 
 import os
-from typing import Any
+from typing import Any, TypedDict
 
 __version__: str
+
+class _MetricRow(TypedDict):
+    name: str
+    keys: tuple[str, ...]
+    display_names: tuple[str, ...]
+    scorer: str
+
+#: Each metric's name, result keys, display names and pycocoevalcap scorer, in report order.
+METRICS: tuple[_MetricRow, ...]
 CIDER_SIGMA: float
 
 def tokenize(captions: list[str]) -> list[str]:
