@@ -40,20 +40,27 @@ import os
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from capeval import _core, io
+from capeval import _core, io, metric_registry
 from capeval import metrics as _metrics
 from capeval import tokenize as _tokenize
 from capeval.evaluation import evaluate
 
-METHODS = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "METEOR", "ROUGE_L", "CIDEr")
+#: The official result keys, in report order.
+METHODS: tuple[str, ...] = metric_registry.KEYS
 
-#: What `COCOEvalCap(metrics=...)` accepts (case and "-" / "_" aside): official keys,
-#: pycocoevalcap's method names and capeval's metric names.
-METRIC_NAMES = {
-    "bleu": "bleu", "bleu_1": "bleu", "bleu_2": "bleu", "bleu_3": "bleu", "bleu_4": "bleu",
-    "meteor": "meteor",
-    "rouge": "rouge_l", "rouge_l": "rouge_l",
-    "cider": "cider_d", "cider_d": "cider_d",
+
+def _label(metric: metric_registry.MetricInfo) -> str:
+    """How pycocoevalcap users name a metric: its key, or for several keys (BLEU's) the
+    name of its scorer."""
+    return metric.keys[0] if len(metric.keys) == 1 else metric.scorer
+
+
+#: What `COCOEvalCap(metrics=...)` accepts (case and "-" / "_" aside): capeval's metric
+#: names, pycocoevalcap's scorer names and the official keys; each to capeval's name.
+METRIC_NAMES: dict[str, str] = {
+    alias.lower(): m.name
+    for m in metric_registry.METRICS
+    for alias in (m.name, m.scorer, *m.keys)
 }
 
 _NO_SPICE = ("capeval does not compute SPICE (it is planned); leave it out, or keep "
@@ -101,7 +108,7 @@ class COCOEvalCap:
                 f"{len(missing)} images have no result (first: {missing[:5]})",
                 "set params['image_id'] = cocoRes.getImgIds() to score only images with results",
             )])
-        keys = [k for name in self.metrics for k in _metrics.METRICS[name].keys]
+        keys = [k for name in self.metrics for k in metric_registry.info(name).keys]
         if self.verbose:
             print("tokenization...")
             print(f"computing {', '.join(_shown_names(self.metrics))} scores...")
@@ -120,7 +127,7 @@ class COCOEvalCap:
 def _chosen_metrics(names: Iterable[str] | None) -> list[str]:
     """capeval's metric names for `names`, in report order (all of them for None)."""
     if names is None:
-        return list(_metrics.METRICS)
+        return list(metric_registry.NAMES)
     if isinstance(names, str):
         names = [names]
     wanted = set()
@@ -129,17 +136,20 @@ def _chosen_metrics(names: Iterable[str] | None) -> list[str]:
         if key == "spice":
             raise ValueError(_NO_SPICE)
         if key not in METRIC_NAMES:
-            raise ValueError(f"unknown metric {name!r}; choose from Bleu, METEOR, ROUGE_L, "
-                             "CIDEr (or bleu, meteor, rouge_l, cider_d)")
+            raise ValueError(f"unknown metric {name!r}; choose from {_labels()} (or "
+                             f"{', '.join(metric_registry.NAMES)})")
         wanted.add(METRIC_NAMES[key])
     if not wanted:
-        raise ValueError("metrics is empty: choose at least one of Bleu, METEOR, ROUGE_L, CIDEr")
-    return [m for m in _metrics.METRICS if m in wanted]
+        raise ValueError(f"metrics is empty: choose at least one of {_labels()}")
+    return [m for m in metric_registry.NAMES if m in wanted]
+
+
+def _labels() -> str:
+    return ", ".join(_label(m) for m in metric_registry.METRICS)
 
 
 def _shown_names(metrics: Sequence[str]) -> list[str]:
-    shown = {"bleu": "Bleu", "meteor": "METEOR", "rouge_l": "ROUGE_L", "cider_d": "CIDEr"}
-    return [shown[m] for m in metrics]
+    return [_label(metric_registry.info(m)) for m in metrics]
 
 
 def _results_of(coco_res: Any) -> Any:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
-from capeval import _core, io
+from capeval import _core, io, metric_registry
 from capeval.metrics import METRICS, BleuStatistics, Meteor, Metric, per_image_statistics
 
 #: The package version: Cargo.toml's, compiled into the core.
@@ -24,16 +24,8 @@ ResultsSource = str | os.PathLike[str] | bytes | Sequence[Any] | Mapping[int, st
 #: The tokenizer the official tool uses, and the punctuation removal after it.
 TOKENIZER_SIGNATURE = "tok:ptb-corenlp-3.4.1-lower-nopunct"
 
-#: Display names for the official keys.
-DISPLAY_NAMES = {
-    "Bleu_1": "BLEU-1",
-    "Bleu_2": "BLEU-2",
-    "Bleu_3": "BLEU-3",
-    "Bleu_4": "BLEU-4",
-    "METEOR": "METEOR",
-    "ROUGE_L": "ROUGE-L",
-    "CIDEr": "CIDEr-D",
-}
+#: Display names for the official keys, in report order (the core's, via the registry).
+DISPLAY_NAMES: dict[str, str] = metric_registry.DISPLAY_NAMES
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar
 
-from capeval import _core, io
+from capeval import _core, io, metric_registry
 from capeval.meteor_resources import MeteorResources, load_scorer
 
 #: CIDEr-D document frequencies, as the core holds them (see `load_document_frequencies`).
@@ -73,10 +73,15 @@ class Score:
 class Metric(ABC):
     """Base of the metrics: the core computes, the subclass names and unpacks."""
 
-    #: Name the core and the `metrics=` arguments use.
+    #: Name the core and the `metrics=` arguments use (a name of `metric_registry.NAMES`).
     name: ClassVar[str]
-    #: Official result keys, as pycocoevalcap reports them.
+    #: Official result keys, as pycocoevalcap reports them: the registry's, by `name`.
     keys: ClassVar[tuple[str, ...]]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "name" in cls.__dict__:  # a concrete metric: the core says what it reports
+            cls.keys = metric_registry.info(cls.name).keys
 
     def __init__(self, *, tokenize: bool = True) -> None:
         self.tokenize = tokenize
@@ -132,7 +137,6 @@ class Bleu(Metric):
     smoothing constants; corpus BLEU comes from summed statistics, not from a mean."""
 
     name = "bleu"
-    keys = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4")
 
     def __init__(self, n: int = 4, *, tokenize: bool = True) -> None:
         if n != 4:
@@ -175,7 +179,6 @@ class Meteor(_SingleKeyMetric):
     """
 
     name = "meteor"
-    keys = ("METEOR",)
 
     def __init__(self, data: str | os.PathLike[str] | None = None, *, tokenize: bool = True,
                  cache_dir: str | os.PathLike[str] | None = None) -> None:
@@ -203,7 +206,6 @@ class RougeL(_SingleKeyMetric):
     maximised over the references."""
 
     name = "rouge_l"
-    keys = ("ROUGE_L",)
 
     @property
     def signature(self) -> str:
@@ -227,7 +229,6 @@ class CiderD(_SingleKeyMetric):
     """
 
     name = "cider_d"
-    keys = ("CIDEr",)
 
     def __init__(
         self,
@@ -495,6 +496,15 @@ def save_document_frequencies(frequencies: DocumentFrequencies,
                     protocol=pickle.HIGHEST_PROTOCOL)
 
 
+def _in_report_order(classes: Iterable[type[Metric]]) -> dict[str, type[Metric]]:
+    """`classes` by name, in the registry's order; each metric of the core needs one."""
+    by_name = {cls.name: cls for cls in classes}
+    missing = [name for name in metric_registry.NAMES if name not in by_name]
+    if missing:
+        raise ImportError(f"the core computes {', '.join(missing)}, which capeval.metrics "
+                          "has no Metric class for")
+    return {name: by_name[name] for name in metric_registry.NAMES}
+
+
 #: Every metric by its name, in report order.
-METRICS: dict[str, type[Metric]] = {"bleu": Bleu, "meteor": Meteor, "rouge_l": RougeL,
-                                    "cider_d": CiderD}
+METRICS: dict[str, type[Metric]] = _in_report_order([Bleu, Meteor, RougeL, CiderD])

@@ -1,0 +1,50 @@
+"""The metrics capeval computes, as the Rust core declares them.
+
+A metric's name, official result keys and display names are written once, in the core's
+`Metric` enum (crates/core/src/evaluate.rs); the bindings publish them as
+`capeval._core.METRICS` and this module is how Python reads them: the metric classes
+(`capeval.metrics`), the reports (`capeval.evaluation.DISPLAY_NAMES`), compat and the
+server all derive their tables from it, in report order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from capeval import _core
+
+
+@dataclass(frozen=True)
+class MetricInfo:
+    """What capeval calls one metric and its results."""
+
+    #: The name the core and `evaluate(metrics=...)` use ("cider_d").
+    name: str
+    #: Official result keys, as pycocoevalcap reports them ("CIDEr").
+    keys: tuple[str, ...]
+    #: How reports show each key, in the order of `keys` ("CIDEr-D").
+    display_names: tuple[str, ...]
+    #: The pycocoevalcap scorer class the metric reproduces ("Cider").
+    scorer: str
+
+
+#: Every metric, in report order.
+METRICS: tuple[MetricInfo, ...] = tuple(MetricInfo(**row) for row in _core.METRICS)
+#: Their names, in report order.
+NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
+#: Every result key, metric after metric in report order.
+KEYS: tuple[str, ...] = tuple(k for m in METRICS for k in m.keys)
+#: The display name of each result key, in the order of `KEYS`.
+DISPLAY_NAMES: dict[str, str] = {
+    key: shown for m in METRICS for key, shown in zip(m.keys, m.display_names, strict=True)
+}
+
+_BY_NAME = {m.name: m for m in METRICS}
+
+
+def info(name: str) -> MetricInfo:
+    """The metric called `name` (a name of `NAMES`, exactly); KeyError otherwise."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(f"no metric {name!r}: the core computes {', '.join(NAMES)}") from None
