@@ -46,6 +46,27 @@ def test_bleu_clips_by_the_maximum_reference_count():
     assert score.bleu_statistics.correct[0] == 2
 
 
+def test_only_bleu_scores_carry_bleu_statistics():
+    refs, hyps = [["a b c", "a b c d e"], ["x y"]], ["a b", "x y z"]
+    bleu = Bleu(**PRE).score(refs, hyps)
+    assert isinstance(bleu, capeval.BleuScore)
+    assert bleu.per_image_bleu_statistics == [
+        capeval.BleuStatistics(2, 3, (2, 1, 0, 0), (2, 1, 0, 0)),
+        capeval.BleuStatistics(3, 2, (3, 2, 1, 0), (2, 1, 0, 0))]
+    assert bleu.bleu_statistics == capeval.BleuStatistics(5, 5, (5, 3, 1, 0), (4, 2, 0, 0))
+    rouge = RougeL(**PRE).score(refs, hyps)
+    assert type(rouge) is capeval.Score and not hasattr(rouge, "bleu_statistics")
+    report = capeval.evaluate(dict(enumerate(refs, 1)), dict(enumerate(hyps, 1)), ["bleu"],
+                              tokenize=False)
+    assert report.bleu_statistics == bleu.bleu_statistics
+    assert report.per_image_bleu_statistics[2] == bleu.per_image_bleu_statistics[1]
+    without = capeval.evaluate(dict(enumerate(refs, 1)), dict(enumerate(hyps, 1)),
+                               ["rouge_l"], tokenize=False)
+    assert (without.bleu, without.bleu_statistics) == (None, None)
+    assert without.per_image_bleu_statistics == {} and "bleu_statistics" not in (
+        without.to_dict())
+
+
 def test_rouge_l_hand_computed():
     precision, recall = 2 / 3, 2 / 6  # LCS "cat sat"
     beta2 = 1.2**2

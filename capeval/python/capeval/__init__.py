@@ -14,6 +14,7 @@ from capeval.io import CaptionFileError, Problem, load_references, load_results
 from capeval.meteor_resources import MeteorResourcesError
 from capeval.metrics import (
     Bleu,
+    BleuScore,
     BleuStatistics,
     CiderD,
     DocumentFrequencies,
@@ -27,6 +28,7 @@ from capeval.metrics import (
 
 __all__ = [
     "Bleu",
+    "BleuScore",
     "BleuStatistics",
     "CaptionFileError",
     "CiderD",

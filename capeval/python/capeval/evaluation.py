@@ -9,7 +9,7 @@ from functools import cached_property
 from typing import Any
 
 from capeval import _core, io, metric_registry
-from capeval.metrics import METRICS, BleuStatistics, Meteor, Metric, per_image_statistics
+from capeval.metrics import METRICS, BleuScore, BleuStatistics, Meteor, Metric
 
 #: The package version: Cargo.toml's, compiled into the core.
 __version__: str = _core.__version__
@@ -42,9 +42,9 @@ class Report:
     image_ids: tuple[int, ...]
     #: Per-image values by key, in `image_ids` order (what `per_image` is built from).
     columns: dict[str, list[float]]
-    bleu_statistics: BleuStatistics | None
     signature: str
-    _bleu_columns: Any = field(default=None, repr=False, compare=False)
+    #: BLEU's score with its statistics (None when BLEU was not computed).
+    bleu: BleuScore | None = field(default=None, repr=False)
 
     def __getitem__(self, key: str) -> float:
         return self.scores[key]
@@ -57,13 +57,17 @@ class Report:
         return {i: dict(zip(keys, row, strict=True)) for i, row in zip(self.image_ids, rows,
                                                                      strict=True)}
 
+    @property
+    def bleu_statistics(self) -> BleuStatistics | None:
+        """BLEU's statistics summed over the corpus (None when BLEU was not computed)."""
+        return self.bleu.bleu_statistics if self.bleu is not None else None
+
     @cached_property
     def per_image_bleu_statistics(self) -> dict[int, BleuStatistics]:
         """Per image id, its BLEU statistics (empty when BLEU was not computed)."""
-        if self._bleu_columns is None:
+        if self.bleu is None:
             return {}
-        stats = per_image_statistics(self._bleu_columns)
-        return dict(zip(self.image_ids, stats, strict=True))
+        return dict(zip(self.image_ids, self.bleu.per_image_bleu_statistics, strict=True))
 
     def to_dict(self, *, per_image: bool = False) -> dict[str, Any]:
         """JSON-ready form: scores, BLEU statistics, signature (and per-image scores)."""
@@ -134,20 +138,19 @@ def evaluate(
         raise io.CaptionFileError("<references and results>", problems) from error
     scores: dict[str, float] = {}
     columns: dict[str, list[float]] = {}
-    bleu_stats = bleu_columns = None
+    bleu = None
     for metric in chosen:
         result = metric._unpack(raw[metric.name])
         scores.update(result.corpus)
         columns.update(result.per_image)
-        if result.bleu_statistics is not None:
-            bleu_stats, bleu_columns = result.bleu_statistics, result.bleu_columns
+        if isinstance(result, BleuScore):
+            bleu = result
     return Report(
         scores=scores,
         image_ids=tuple(ids),
         columns=columns,
-        bleu_statistics=bleu_stats,
         signature=_signature(chosen, [len(refs[i]) for i in ids], tokenize),
-        _bleu_columns=bleu_columns,
+        bleu=bleu,
     )
 
 

@@ -2,8 +2,9 @@
 
 Each metric scores hypotheses against their references (`references[i]` is the list of
 reference captions of `hypotheses[i]`) and returns a `Score`: corpus values and
-per-image values under the official pycocoevalcap keys. Captions are PTB-tokenized first
-unless the metric was made with `tokenize=False` (for captions already tokenized).
+per-image values under the official pycocoevalcap keys (BLEU a `BleuScore`, which adds
+its statistics). Captions are PTB-tokenized first unless the metric was made with
+`tokenize=False` (for captions already tokenized).
 
 CIDEr-D's document frequencies can also come from a table saved by
 `save_document_frequencies` (or by self-critical training code's `prepro_ngrams.py`):
@@ -20,7 +21,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 from capeval import _core, io, metric_registry
 from capeval.meteor_resources import MeteorResources, load_scorer
@@ -60,17 +61,28 @@ class Score:
 
     corpus: dict[str, float]
     per_image: dict[str, list[float]]
-    bleu_statistics: BleuStatistics | None = None
-    #: The core's per-image BLEU statistics, as columns (see `per_image_bleu_statistics`).
-    bleu_columns: Mapping[str, Any] | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class BleuScore(Score):
+    """BLEU's result, with the statistics behind it (what `Bleu.score` returns)."""
+
+    #: The statistics summed over the corpus, which corpus BLEU is computed from.
+    bleu_statistics: BleuStatistics
+    #: The core's per-image statistics, as columns (see `per_image_bleu_statistics`).
+    bleu_columns: Mapping[str, Any] = field(repr=False)
 
     @cached_property
     def per_image_bleu_statistics(self) -> list[BleuStatistics]:
-        """BLEU statistics of each image, in input order (empty for other metrics)."""
-        return per_image_statistics(self.bleu_columns) if self.bleu_columns else []
+        """BLEU statistics of each image, in input order (built on first use)."""
+        return per_image_statistics(self.bleu_columns)
 
 
-class Metric(ABC):
+#: The type of score a metric returns: `Score`, or one with more fields (`BleuScore`).
+ScoreT = TypeVar("ScoreT", bound=Score)
+
+
+class Metric(ABC, Generic[ScoreT]):
     """Base of the metrics: the core computes, the subclass names and unpacks."""
 
     #: Name the core and the `metrics=` arguments use (a name of `metric_registry.NAMES`).
@@ -92,7 +104,7 @@ class Metric(ABC):
         """Short description of the metric's parameters, for the report signature."""
 
     @abstractmethod
-    def _unpack(self, raw: Mapping[str, Any]) -> Score:
+    def _unpack(self, raw: Mapping[str, Any]) -> ScoreT:
         """Turn the core's result for this metric into a `Score`."""
 
     def _core_options(self) -> dict[str, Any]:
@@ -106,7 +118,7 @@ class Metric(ABC):
                              **self._core_options())
         return raw[self.name]
 
-    def score(self, references: Sequence[Sequence[str]], hypotheses: Sequence[str]) -> Score:
+    def score(self, references: Sequence[Sequence[str]], hypotheses: Sequence[str]) -> ScoreT:
         """Score `hypotheses[i]` against `references[i]` for every i."""
         refs = [list(r) for r in references]
         return self._unpack(self._raw(refs, list(hypotheses), self.tokenize))
@@ -132,7 +144,7 @@ class Metric(ABC):
         return ([result.corpus[k] for k in self.keys], [result.per_image[k] for k in self.keys])
 
 
-class Bleu(Metric):
+class Bleu(Metric[BleuScore]):
     """BLEU-1..n (Papineni et al. 2002) with the official "closest" reference length and
     smoothing constants; corpus BLEU comes from summed statistics, not from a mean."""
 
@@ -149,8 +161,8 @@ class Bleu(Metric):
     def signature(self) -> str:
         return f"bleu:n{self.n},closest"
 
-    def _unpack(self, raw: Mapping[str, Any]) -> Score:
-        return Score(
+    def _unpack(self, raw: Mapping[str, Any]) -> BleuScore:
+        return BleuScore(
             corpus=dict(zip(self.keys, raw["corpus"], strict=True)),
             per_image=dict(zip(self.keys, raw["per_image"], strict=True)),
             bleu_statistics=BleuStatistics.from_core(raw["totals"]),
@@ -158,7 +170,7 @@ class Bleu(Metric):
         )
 
 
-class _SingleKeyMetric(Metric):
+class _SingleKeyMetric(Metric[Score]):
     """A metric with one value per image and one for the corpus."""
 
     def _unpack(self, raw: Mapping[str, Any]) -> Score:
