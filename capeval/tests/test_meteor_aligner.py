@@ -46,7 +46,7 @@ def test_exact_and_stem_statistics_equal_the_jars(java_available, meteor, fakeca
 
     hyps, refs = fakecap
     official = meteor_jar_stats(hyps, refs, modules="exact stem")
-    ours = meteor._scorer.segment_stats(hyps, refs, synonym=False, paraphrase=False)
+    ours = meteor.scorer.segment_stats(hyps, refs, synonym=False, paraphrase=False)
     wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
 
@@ -56,7 +56,7 @@ def test_exact_stem_and_synonym_statistics_equal_the_jars(java_available, meteor
 
     hyps, refs = fakecap
     official = meteor_jar_stats(hyps, refs, modules="exact stem synonym")
-    ours = meteor._scorer.segment_stats(hyps, refs, synonym=True, paraphrase=False)
+    ours = meteor.scorer.segment_stats(hyps, refs, synonym=True, paraphrase=False)
     wrong = _differences(official, ours, hyps)
     assert not wrong, f"{len(wrong)} of {len(hyps)} segments differ, e.g. {wrong[:3]}"
 

@@ -46,7 +46,7 @@ def test_val2014_captions_as_pycocoevalcap_passes_them(java_available, val2014_c
     # (nearly all tokenized captions): the jar leaves them as they are too.
     plain = [line for line in lines if re.fullmatch(r"[a-z0-9 ]*", line)]
     assert len(plain) > 0.95 * len(lines)
-    assert meteor._scorer.prepare(plain) == meteor_jar_lines("norm", plain)
+    assert meteor.scorer.prepare(plain) == meteor_jar_lines("norm", plain)
 
 
 @pytest.mark.slow

@@ -67,6 +67,16 @@ def test_only_bleu_scores_carry_bleu_statistics():
         without.to_dict())
 
 
+@pytest.mark.parametrize("cls", [Bleu, RougeL, CiderD])
+def test_the_public_hooks_give_what_score_gives(cls):
+    from capeval import _core
+
+    refs, hyps = [["a b c", "a b c d e"], ["x y", "y x"]], ["a b", "x y z"]
+    metric = cls(**PRE)
+    raw = _core.evaluate(refs, hyps, [metric.name], False, **metric.core_options())
+    assert metric.unpack(raw[metric.name]) == metric.score(refs, hyps)
+
+
 def test_rouge_l_hand_computed():
     precision, recall = 2 / 3, 2 / 6  # LCS "cat sat"
     beta2 = 1.2**2

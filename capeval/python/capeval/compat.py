@@ -370,7 +370,7 @@ class CiderD:
         self._n = n
         self._sigma = sigma
         self._df = df
-        self._frequencies = None if _metrics._is_corpus_mode(df) else (
+        self._frequencies = None if _metrics.uses_corpus_frequencies(df) else (
             _metrics.load_document_frequencies(_table_source(df)))
 
     def compute_score(self, gts: Mapping[Any, Sequence[str]],

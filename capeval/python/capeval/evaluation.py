@@ -125,7 +125,7 @@ def evaluate(
     )
     options: dict[str, Any] = {}
     for metric in chosen:
-        options.update(metric._core_options())
+        options.update(metric.core_options())
     try:
         raw = _core.evaluate(
             [refs[i] for i in ids], [res[i] for i in ids], [m.name for m in chosen], tokenize,
@@ -140,7 +140,7 @@ def evaluate(
     columns: dict[str, list[float]] = {}
     bleu = None
     for metric in chosen:
-        result = metric._unpack(raw[metric.name])
+        result = metric.unpack(raw[metric.name])
         scores.update(result.corpus)
         columns.update(result.per_image)
         if isinstance(result, BleuScore):

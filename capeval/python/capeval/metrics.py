@@ -83,7 +83,13 @@ ScoreT = TypeVar("ScoreT", bound=Score)
 
 
 class Metric(ABC, Generic[ScoreT]):
-    """Base of the metrics: the core computes, the subclass names and unpacks."""
+    """Base of the metrics: the core computes, the subclass names and unpacks.
+
+    `capeval.evaluate` computes several metrics in one call of the core (the captions
+    tokenized once) through two public hooks: it passes every metric's `core_options` to
+    `_core.evaluate` with their names, then gives each metric its entry of the result to
+    `unpack`.
+    """
 
     #: Name the core and the `metrics=` arguments use (a name of `metric_registry.NAMES`).
     name: ClassVar[str]
@@ -104,24 +110,26 @@ class Metric(ABC, Generic[ScoreT]):
         """Short description of the metric's parameters, for the report signature."""
 
     @abstractmethod
-    def _unpack(self, raw: Mapping[str, Any]) -> ScoreT:
-        """Turn the core's result for this metric into a `Score`."""
+    def unpack(self, raw: Mapping[str, Any]) -> ScoreT:
+        """This metric's `Score` from its entry of `_core.evaluate`'s result (the dict
+        under its `name`: corpus and per-image values, BLEU's statistics)."""
 
-    def _core_options(self) -> dict[str, Any]:
-        """Extra arguments of the core's `evaluate` this metric needs (its resources)."""
+    def core_options(self) -> dict[str, Any]:
+        """Keyword arguments `_core.evaluate` needs to compute this metric: its resources
+        (METEOR's scorer), none for most metrics."""
         return {}
 
     def _raw(self, references: list[list[str]], hypotheses: list[str],
              tokenize: bool) -> Mapping[str, Any]:
         """The core's result for this metric on these pairs."""
         raw = _core.evaluate(references, hypotheses, [self.name], tokenize,
-                             **self._core_options())
+                             **self.core_options())
         return raw[self.name]
 
     def score(self, references: Sequence[Sequence[str]], hypotheses: Sequence[str]) -> ScoreT:
         """Score `hypotheses[i]` against `references[i]` for every i."""
         refs = [list(r) for r in references]
-        return self._unpack(self._raw(refs, list(hypotheses), self.tokenize))
+        return self.unpack(self._raw(refs, list(hypotheses), self.tokenize))
 
     def compute_score(
         self, gts: Mapping[Any, Sequence[str]], res: Mapping[Any, Sequence[str]]
@@ -137,7 +145,7 @@ class Metric(ABC, Generic[ScoreT]):
             if len(gts[i]) == 0:
                 raise ValueError(f"gts[{i!r}] has no reference captions")
         raw = self._raw([list(gts[i]) for i in ids], [res[i][0] for i in ids], False)
-        result = self._unpack(raw)
+        result = self.unpack(raw)
         if len(self.keys) == 1:
             key = self.keys[0]
             return result.corpus[key], result.per_image[key]
@@ -161,7 +169,7 @@ class Bleu(Metric[BleuScore]):
     def signature(self) -> str:
         return f"bleu:n{self.n},closest"
 
-    def _unpack(self, raw: Mapping[str, Any]) -> BleuScore:
+    def unpack(self, raw: Mapping[str, Any]) -> BleuScore:
         return BleuScore(
             corpus=dict(zip(self.keys, raw["corpus"], strict=True)),
             per_image=dict(zip(self.keys, raw["per_image"], strict=True)),
@@ -173,7 +181,7 @@ class Bleu(Metric[BleuScore]):
 class _SingleKeyMetric(Metric[Score]):
     """A metric with one value per image and one for the corpus."""
 
-    def _unpack(self, raw: Mapping[str, Any]) -> Score:
+    def unpack(self, raw: Mapping[str, Any]) -> Score:
         key = self.keys[0]
         return Score(corpus={key: raw["corpus"]}, per_image={key: list(raw["per_image"])})
 
@@ -203,8 +211,14 @@ class Meteor(_SingleKeyMetric):
     def signature(self) -> str:
         return f"meteor:1.5,en,norm,res-{self.checksum[:8]}"
 
-    def _core_options(self) -> dict[str, Any]:
+    def core_options(self) -> dict[str, Any]:
         return {"meteor": self._scorer}
+
+    @property
+    def scorer(self) -> _core.MeteorScorer:
+        """The core's scorer: `prepare` (lines as the aligner sees them) and
+        `segment_stats` with the synonym and paraphrase matchers switchable."""
+        return self._scorer
 
     def segment_statistics(self, references: Sequence[Sequence[str]],
                            hypotheses: Sequence[str]) -> list[list[float]]:
@@ -250,7 +264,7 @@ class CiderD(_SingleKeyMetric):
         df: str | os.PathLike[str] | Mapping[str, Any] | DocumentFrequencies | None = None,
     ) -> None:
         super().__init__(tokenize=tokenize)
-        self._frequencies = None if _is_corpus_mode(df) else load_document_frequencies(df)
+        self._frequencies = None if uses_corpus_frequencies(df) else load_document_frequencies(df)
         self._corpus: _core.CiderDCorpus | None = None
         if references is not None:
             ids, refs = _reference_lists(references)
@@ -313,8 +327,9 @@ class CiderD(_SingleKeyMetric):
         return self._corpus.score(ids, _checked_captions(hypotheses))
 
 
-def _is_corpus_mode(df: Any) -> bool:
-    """Whether `df` asks for the corpus' own document frequencies (None or "corpus")."""
+def uses_corpus_frequencies(df: Any) -> bool:
+    """Whether a CIDEr-D `df=` argument asks for the document frequencies of the
+    references scored (None or "corpus") rather than for a table."""
     return df is None or (isinstance(df, str) and df == "corpus")
 
 
