@@ -270,17 +270,18 @@ class Bleu:
         """(corpus BLEU-1..n, per-image BLEU-1..n: one list per order). With `verbose`
         the corpus statistics and length ratio are printed, as the official scorer does."""
         references, hypotheses = _pairs(gts, res)
-        raw = _core.evaluate(references, hypotheses, ["bleu"], False)["bleu"]
+        score = _metrics.Bleu(tokenize=False).score(references, hypotheses)
         if verbose > 0:
-            self._print_totals(raw["totals"])
-        return list(raw["corpus"][: self._n]), [list(c) for c in raw["per_image"][: self._n]]
+            self._print_totals(score.bleu_statistics)
+        keys = _metrics.Bleu.keys[: self._n]
+        return [score.corpus[k] for k in keys], [list(score.per_image[k]) for k in keys]
 
-    def _print_totals(self, totals: Mapping[str, Any]) -> None:
+    def _print_totals(self, totals: _metrics.BleuStatistics) -> None:
         n = self._n
-        print({"testlen": totals["testlen"], "reflen": totals["reflen"],
-               "guess": list(totals["guess"][:n]), "correct": list(totals["correct"][:n])})
+        print({"testlen": totals.testlen, "reflen": totals.reflen,
+               "guess": list(totals.guess[:n]), "correct": list(totals.correct[:n])})
         # The official smoothing constants (bleu_scorer.py's tiny and small).
-        print("ratio:", (totals["testlen"] + 1e-15) / (totals["reflen"] + 1e-9))
+        print("ratio:", (totals.testlen + 1e-15) / (totals.reflen + 1e-9))
 
     def method(self) -> str:
         return "Bleu"
@@ -298,7 +299,8 @@ class Meteor:
         """(corpus METEOR from the summed statistics, per-image METEOR list)."""
         references, hypotheses = _pairs(gts, res)
         score = self._meteor.score(references, hypotheses)
-        return score.corpus["METEOR"], list(score.per_image["METEOR"])
+        (key,) = self._meteor.keys
+        return score.corpus[key], list(score.per_image[key])
 
     def method(self) -> str:
         return "METEOR"
@@ -315,8 +317,9 @@ class Rouge:
         """(numpy mean of the per-image values, numpy array of them)."""
         np = _numpy()
         references, hypotheses = _pairs(gts, res)
-        raw = _core.evaluate(references, hypotheses, ["rouge_l"], False)["rouge_l"]
-        scores = np.array(raw["per_image"])
+        (key,) = _metrics.RougeL.keys
+        scores = np.array(_metrics.RougeL(tokenize=False).score(references, hypotheses)
+                          .per_image[key])
         return np.mean(scores), scores
 
     def method(self) -> str:
