@@ -37,9 +37,10 @@ test-python:
 	echo "visuomotor tests: exit $$visuomotor; capeval tests: exit $$capeval_status"; \
 	exit $$(( visuomotor || capeval_status ))
 
-lint: sync  ## ruff over both products; the import contracts of pyproject.toml (layers, no cycles)
+lint: sync  ## ruff over both products; the import contracts of pyproject.toml (layers, no cycles); capeval's stub of its Rust core
 	$(UV) run --no-sync ruff check capeval visuomotor
 	$(UV) run --no-sync lint-imports
+	$(UV) run --no-sync python -m mypy.stubtest capeval._core
 
 capeval-serve: sync  ## run the evaluation server with its demo challenge (SQLite file)
 	$(UV) run --no-sync capeval serve

@@ -220,16 +220,14 @@ fn bleu_dict<'py>(py: Python<'py>, b: &BleuResult) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
-/// `capeval._core.METRICS`: what `Metric::info` says of each metric, in report order.
+/// `capeval._core.METRICS`: what `Metric::info` says of each metric, in report order, as
+/// `(name, keys, display_names, scorer)` tuples.
 fn metric_table(py: Python<'_>) -> PyResult<Bound<'_, PyTuple>> {
     let rows = Metric::ALL.iter().map(|m| {
         let info = m.info();
-        let d = PyDict::new(py);
-        d.set_item("name", info.name)?;
-        d.set_item("keys", PyTuple::new(py, info.keys)?)?;
-        d.set_item("display_names", PyTuple::new(py, info.display_names)?)?;
-        d.set_item("scorer", info.scorer)?;
-        Ok(d)
+        let keys = PyTuple::new(py, info.keys)?;
+        let display_names = PyTuple::new(py, info.display_names)?;
+        (info.name, keys, display_names, info.scorer).into_pyobject(py)
     }).collect::<PyResult<Vec<_>>>()?;
     PyTuple::new(py, rows)
 }

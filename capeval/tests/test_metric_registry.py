@@ -40,7 +40,7 @@ def _evaluate(metric: metric_registry.MetricInfo) -> capeval.Report:
 
 
 def test_the_registry_is_the_cores_table_in_report_order():
-    assert [m.name for m in REGISTERED] == [row["name"] for row in _core.METRICS]
+    assert [m.name for m in REGISTERED] == [name for name, *_ in _core.METRICS]
     assert list(metrics.METRICS) == list(metric_registry.NAMES)
     assert (compat.METHODS == metric_registry.KEYS == tuple(evaluation.DISPLAY_NAMES)
             == leaderboards.METRIC_KEYS)

@@ -1,18 +1,36 @@
-"""Type stubs of the Rust extension `capeval._core` (see capeval/src/lib.rs)."""
+"""Type stubs of the Rust extension `capeval._core` (see capeval/src/lib.rs).
+
+`make lint` checks them against the built extension (mypy's stubtest). The classes are
+PyO3 classes: built by `__new__`, and not subclassable (`@final`).
+"""
 
 import os
-from typing import Any, TypedDict
+from typing import Any, final
 
+__all__ = [
+    "CIDER_SIGMA",
+    "METEOR_CACHE_FORMAT",
+    "METRICS",
+    "CiderDCorpus",
+    "CiderDocumentFrequencies",
+    "MeteorScorer",
+    "__version__",
+    "evaluate",
+    "meteor_build_cache",
+    "meteor_corpus_score",
+    "meteor_normalise",
+    "meteor_score",
+    "meteor_stem",
+    "numpy_mean",
+    "tokenize",
+]
+
+#: The package version (Cargo.toml's).
 __version__: str
 
-class _MetricRow(TypedDict):
-    name: str
-    keys: tuple[str, ...]
-    display_names: tuple[str, ...]
-    scorer: str
-
-#: Each metric's name, result keys, display names and pycocoevalcap scorer, in report order.
-METRICS: tuple[_MetricRow, ...]
+#: Each metric as `(name, result keys, display names, pycocoevalcap scorer)`, in report
+#: order (see capeval.metric_registry).
+METRICS: tuple[tuple[str, tuple[str, ...], tuple[str, ...], str], ...]
 CIDER_SIGMA: float
 
 def tokenize(captions: list[str]) -> list[str]:
@@ -31,10 +49,11 @@ def meteor_build_cache(prefixes: str, function_words: str, synsets: str, excepti
                        out: str | os.PathLike[str]) -> None:
     """Compile METEOR's resources into a cache file at `out`."""
 
+@final
 class MeteorScorer:
     """METEOR with its resources memory-mapped from a cache file."""
 
-    def __init__(self, cache: str | os.PathLike[str]) -> None: ...
+    def __new__(cls, cache: str | os.PathLike[str]) -> MeteorScorer: ...
     @property
     def paraphrase_pairs(self) -> int: ...
     def prepare(self, lines: list[str]) -> list[str]:
@@ -56,17 +75,18 @@ def evaluate(
     tokenize: bool = True,
     meteor: MeteorScorer | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Scores of hypotheses[i] against references[i]; metrics from bleu, meteor (with
-    `meteor`), rouge_l, cider_d."""
+    """Scores of hypotheses[i] against references[i], by metric name (a name of
+    `METRICS`; "meteor" needs `meteor`)."""
 
 def numpy_mean(values: list[float]) -> float:
     """`numpy.mean` of the values (pairwise summation), as the official corpus means."""
 
+@final
 class CiderDocumentFrequencies:
     """Document frequencies of CIDEr-D n-grams over `num_documents` documents (images)."""
 
-    def __init__(self, ngrams: list[tuple[str, ...]], counts: list[float],
-                 num_documents: float) -> None:
+    def __new__(cls, ngrams: list[tuple[str, ...]], counts: list[float],
+                num_documents: float) -> CiderDocumentFrequencies:
         """`ngrams[k]` (1 to 4 tokens) is in `counts[k]` (a whole number) of the documents."""
     @property
     def num_documents(self) -> float: ...
@@ -74,16 +94,18 @@ class CiderDocumentFrequencies:
     def entries(self) -> tuple[list[tuple[str, ...]], list[float]]:
         """The n-grams and their counts: unigrams first, then bigrams, trigrams, 4-grams."""
 
+@final
 class CiderDCorpus:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         image_ids: list[int],
         references: list[list[str]],
         tokenize: bool = True,
-        sigma: float = 6.0,
+        sigma: float = ...,
         document_frequencies: CiderDocumentFrequencies | None = None,
-    ) -> None:
-        """With `document_frequencies` the idf comes from that table, not these references."""
+    ) -> CiderDCorpus:
+        """`sigma` defaults to `CIDER_SIGMA`; with `document_frequencies` the idf comes from
+        that table, not these references."""
     def __len__(self) -> int: ...
     def document_frequencies(self) -> CiderDocumentFrequencies:
         """The frequencies the corpus scores with: its own, or the table it was given."""

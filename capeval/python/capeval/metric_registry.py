@@ -16,7 +16,8 @@ from capeval import _core
 
 @dataclass(frozen=True)
 class MetricInfo:
-    """What capeval calls one metric and its results."""
+    """What capeval calls one metric and its results (fields in the order of the core's
+    `(name, keys, display_names, scorer)` rows)."""
 
     #: The name the core and `evaluate(metrics=...)` use ("cider_d").
     name: str
@@ -29,7 +30,7 @@ class MetricInfo:
 
 
 #: Every metric, in report order.
-METRICS: tuple[MetricInfo, ...] = tuple(MetricInfo(**row) for row in _core.METRICS)
+METRICS: tuple[MetricInfo, ...] = tuple(MetricInfo(*row) for row in _core.METRICS)
 #: Their names, in report order.
 NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
 #: Every result key, metric after metric in report order.
