@@ -25,14 +25,19 @@ test-rust:
 
 # The two products' suites share nothing (capeval alone uses PostgreSQL, METEOR's cache and
 # Java; visuomotor alone MuJoCo, JAX and Ray), so they run at once, one pytest each, on
-# the 2 cores: visuomotor's streams, capeval's is printed when both are done.
+# the 2 cores: visuomotor's streams, capeval's is printed when both are done. capeval's
+# is the shorter (22 min against 30 in a fresh-clone CI), so it also takes the
+# visuomotor tests below and both end at about the same time.
+BESIDE_CAPEVAL := visuomotor/tests/sampling visuomotor/tests/reproduce/test_pipeline.py
 test-python:
 	@mkdir -p test-artifacts
-	@MUJOCO_GL=egl $(UV) run --no-sync pytest capeval/tests $(PYTEST_ARGS) > test-artifacts/pytest-capeval.log 2>&1 & \
+	@MUJOCO_GL=egl $(UV) run --no-sync pytest capeval/tests $(BESIDE_CAPEVAL) $(PYTEST_ARGS) \
+	    > test-artifacts/pytest-capeval.log 2>&1 & \
 	capeval=$$!; \
-	MUJOCO_GL=egl $(UV) run --no-sync pytest visuomotor/tests $(PYTEST_ARGS); visuomotor=$$?; \
+	MUJOCO_GL=egl $(UV) run --no-sync pytest visuomotor/tests \
+	    $(addprefix --ignore=,$(BESIDE_CAPEVAL)) $(PYTEST_ARGS); visuomotor=$$?; \
 	wait $$capeval; capeval_status=$$?; \
-	echo "===== capeval tests (also in test-artifacts/pytest-capeval.log) ====="; \
+	echo "===== capeval tests and $(BESIDE_CAPEVAL) (also in test-artifacts/pytest-capeval.log) ====="; \
 	cat test-artifacts/pytest-capeval.log; \
 	echo "visuomotor tests: exit $$visuomotor; capeval tests: exit $$capeval_status"; \
 	exit $$(( visuomotor || capeval_status ))

@@ -1,6 +1,7 @@
 """`visuomotor compare`: comparison files checked up front, the sweep's best setting run
 on every seed, a report, and a second invocation that finds everything done. The
-reduced grid (octopus, 15 steps, two methods, two seeds) runs on Ray as the grid does."""
+reduced grid (octopus, 15 steps, three methods, two seeds) runs partly on Ray as the
+grid does, the rest serially."""
 
 import json
 from pathlib import Path
@@ -62,10 +63,21 @@ def test_a_grid_narrowed_to_some_methods_and_seeds(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_reduced_grid_on_ray(tmp_path):
+def test_the_reduced_grid_on_ray_then_the_rest_serially(tmp_path):
+    """CEM's sweep and its chosen setting's other seed on 2 Ray workers; then the whole
+    grid serially, which finds CEM's runs done and runs the others."""
     comparison = load_comparison(_write(tmp_path, REDUCED))
     out = tmp_path / "out"
-    results = run_comparisons([comparison], out, ray=True, workers=2, progress=False)
+    first = run_comparisons([only_methods(comparison, ["CEM"])], out, ray=True, workers=2,
+                            progress=False)
+    # the unchosen setting ran on the sweep seed only; the chosen one on both
+    cem = out / "runs" / "tiny" / "cem_10"
+    assert len(list(cem.glob("*/seed0"))) == 2 and len(list(cem.glob("*/seed1"))) == 1
+    on_ray = {p: p.read_text() for p in (out / "runs").rglob("metrics.jsonl")}
+    assert len(on_ray) == 3
+
+    results = run_comparisons([comparison], out, ray=False, progress=False)
+    assert {p: p.read_text() for p in on_ray} == on_ray  # nothing is trained twice
     summary = results["comparisons"]["tiny"]
     assert set(summary["methods"]) == {"GPS, GMM prior (5)", "CEM (10)", "RWR, network (5)"}
     for m in summary["methods"].values():
@@ -88,14 +100,11 @@ def test_the_reduced_grid_on_ray(tmp_path):
     for name in ("report.md", "results.json", "curves.png", "ilqg_tiny.json"):
         assert (out / name).stat().st_size > 0
     assert "CEM (10)" in (out / "report.md").read_text()
-    # the unchosen setting ran on the sweep seed only; the chosen one on both
-    cem = out / "runs" / "tiny" / "cem_10"
-    assert len(list(cem.glob("*/seed0"))) == 2 and len(list(cem.glob("*/seed1"))) == 1
     # again: every run is complete, nothing is trained twice
     lines = {p: p.read_text() for p in (out / "runs").rglob("metrics.jsonl")}
     again = run_comparisons([comparison], out, ray=False, progress=False)
     assert {p: p.read_text() for p in lines} == lines
     assert json.loads((out / "results.json").read_text())["comparisons"] == again["comparisons"]
-    assert again["invocations"] == 2
-    assert again["seconds_all_invocations"] == pytest.approx(results["seconds"]
-                                                            + again["seconds"])
+    assert again["invocations"] == 3
+    assert again["seconds_all_invocations"] == pytest.approx(
+        first["seconds"] + results["seconds"] + again["seconds"])

@@ -23,20 +23,6 @@ def _controller(task):
                               state_order=agent.actuated_state_order())
 
 
-@pytest.mark.slow
-def test_ray_and_serial_sampling_agree_bit_for_bit(task):
-    controller = _controller(task)
-    key = jax.random.PRNGKey(7)
-    serial = SerialSampler(envs.make_agent(task))
-    with RaySampler(task, workers=2) as ray_sampler:
-        for condition in (0, 1):
-            a = serial.sample(condition, controller, 5, key)
-            b = ray_sampler.sample(condition, controller, 5, key)
-            for field in ("x", "u", "ee", "ee_jac"):
-                np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
-            assert not np.array_equal(a.x[0], a.x[1])  # the noise differs per rollout
-
-
 def test_zero_workers_is_refused(task):
     with pytest.raises(ValueError, match="serial"):
         RaySampler(task, workers=0)
@@ -67,8 +53,9 @@ def test_training_with_ray_workers_matches_serial_training(tmp_path):
 
 
 @pytest.mark.slow
-def test_sampling_on_an_existing_ray_cluster(task):
-    """A Ray head started beforehand (as on a cluster), reached by its address."""
+def test_ray_actors_on_an_existing_cluster_sample_as_serial_sampling_bit_for_bit(task):
+    """A Ray head started beforehand (as on a cluster), reached by its address: on each
+    condition its actors' samples equal serial sampling's to the last bit."""
     import os
     import shutil
     import socket
@@ -91,11 +78,15 @@ def test_sampling_on_an_existing_ray_cluster(task):
     try:
         controller = _controller(task)
         key = jax.random.PRNGKey(3)
-        expected = SerialSampler(envs.make_agent(task)).sample(1, controller, 4, key)
+        serial = SerialSampler(envs.make_agent(task))
         with RaySampler(task, workers=2, address=f"127.0.0.1:{port}") as sampler:
-            got = sampler.sample(1, controller, 4, key)
-        np.testing.assert_array_equal(got.x, expected.x)
-        np.testing.assert_array_equal(got.u, expected.u)
+            for condition in (0, 1):
+                expected = serial.sample(condition, controller, 5, key)
+                got = sampler.sample(condition, controller, 5, key)
+                for field in ("x", "u", "ee", "ee_jac"):
+                    np.testing.assert_array_equal(getattr(got, field),
+                                                  getattr(expected, field))
+                assert not np.array_equal(got.x[0], got.x[1])  # noise differs per rollout
     finally:
         subprocess.run([ray_cli, "stop", "--force"], capture_output=True, env=env, timeout=120)
         shutil.rmtree(temp, ignore_errors=True)
