@@ -44,7 +44,7 @@ def _arrays(module):
 
 def test_the_full_state_network_sees_the_block_relative_to_the_hole():
     task = envs.make("arm7_cube", **SHORT)
-    inputs = policy_inputs(_config("fs", method="badmm", network="full_state"), task)
+    inputs = policy_inputs(_config("fs", method="badmm", network="full_state").gps, task)
     assert (inputs.config_dim, inputs.target_points) == (14, 9)
     obs = envs.make_agent(task).reset(4)
     target = task.target(4)[:9]
@@ -54,8 +54,7 @@ def test_the_full_state_network_sees_the_block_relative_to_the_hole():
     with pytest.raises(ValueError, match="relative to the target"):
         inputs.of_observation(obs)
     with pytest.raises(ValueError, match="needs a task with a target"):
-        policy_inputs(_config("fs", network="full_state").replace(task="swimmer"),
-                      envs.make("swimmer"))
+        policy_inputs(_config("fs", network="full_state").gps, envs.make("swimmer"))
 
 
 @pytest.mark.slow

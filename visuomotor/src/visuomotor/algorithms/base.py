@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from visuomotor.config import ExperimentConfig
+from visuomotor.config import ExperimentConfig, GPSConfig, SamplingConfig
 from visuomotor.controllers import (
     InitialControllerSettings,
     LinearGaussianController,
@@ -42,6 +42,7 @@ from visuomotor.dynamics import (
     fit_initial_state,
 )
 from visuomotor.envs import Observation, Task, make_agent
+from visuomotor.policy import TrainingSettings
 from visuomotor.sampling import SampleBatch, SerialSampler
 from visuomotor.trajopt import absolute_expansion
 
@@ -103,10 +104,9 @@ class IterationClock:
         self.timed = stage_timer(self.timings)
 
 
-def make_sampler(config: ExperimentConfig, task: Task, agent):
+def make_sampler(s: SamplingConfig, task: Task, agent):
     """Serial sampling on `agent`, or Ray actors (rendering as `agent` does) when
-    `sampling.workers` > 0."""
-    s = config.sampling
+    `[sampling] workers` > 0."""
     if s.workers < 0:
         raise ValueError(f"sampling.workers = {s.workers}: use 0 (serial) or more")
     if s.workers == 0:
@@ -115,6 +115,13 @@ def make_sampler(config: ExperimentConfig, task: Task, agent):
 
     return RaySampler(task, s.workers, s.ray_address or None,
                       image_size=getattr(agent, "image_size", None))
+
+
+def network_training(gps: GPSConfig, seed: int) -> TrainingSettings:
+    """How a learner's network is fitted, from its `[gps]` section."""
+    return TrainingSettings(steps=gps.train_steps, batch_size=gps.batch_size,
+                            learning_rate=gps.learning_rate, weight_decay=gps.weight_decay,
+                            seed=seed)
 
 
 class Learner:
@@ -132,7 +139,7 @@ class Learner:
         self.task = task
         self.agent = make_agent(task, image_size=self.image_size())
         self.costs = [task_cost(task, c) for c in range(task.num_conditions)]
-        self.sampler = make_sampler(config, task, self.agent)
+        self.sampler = make_sampler(config.sampling, task, self.agent)
 
     def image_size(self) -> tuple[int, int] | None:
         """Camera images to render with every sample (none: the learner never looks)."""

@@ -34,12 +34,13 @@ from visuomotor import gps
 from visuomotor.algorithms.base import (
     Learner,
     TrainingState,
+    network_training,
 )
 from visuomotor.baselines import network_updates as updates
 from visuomotor.baselines import weights as rules
 from visuomotor.envs import make_agent
 from visuomotor.gps.observations import policy_inputs
-from visuomotor.policy import GaussianPolicy, TrainingSettings, covariance_from_precisions, fit
+from visuomotor.policy import GaussianPolicy, covariance_from_precisions, fit
 from visuomotor.sampling import SampleBatch, exploration_noise
 
 METHODS = {"cem": "CEM", "rwr": "RWR"}
@@ -78,10 +79,8 @@ class NetworkPolicySearch(Learner):
                              f"{b.param_extra_std}: need param_std > 0, param_extra_std >= 0")
         super().__init__(config, task)
         self.method = b.method
-        self.inputs = policy_inputs(config, task)
-        self.training = TrainingSettings(steps=g.train_steps, batch_size=g.batch_size,
-                                         learning_rate=g.learning_rate,
-                                         weight_decay=g.weight_decay, seed=config.seed)
+        self.inputs = policy_inputs(g, task)
+        self.training = network_training(g, config.seed)
         self.test_task = task.test_split() if task.test_conditions else None
         self.test_agent = make_agent(self.test_task) if self.test_task else None
 

@@ -85,11 +85,11 @@ class PolicyInputs:
         return o
 
 
-def _state(config, task) -> PolicyInputs:
+def _state(gps, task) -> PolicyInputs:
     return PolicyInputs()  # o = x
 
 
-def _full_state(config, task) -> PolicyInputs:
+def _full_state(gps, task) -> PolicyInputs:
     if not task.ee_in_state or task.hole_body is None:
         raise ValueError(f"gps.network = 'full_state' needs a task with a target and "
                          f"its end-effector points in the state; {task.name!r} has "
@@ -97,14 +97,14 @@ def _full_state(config, task) -> PolicyInputs:
     return PolicyInputs(config_dim=2 * task.nq, target_points=3 * task.num_points)
 
 
-def _visuomotor(config, task) -> PolicyInputs:
-    return PolicyInputs(config_dim=2 * task.nq, image_size=config.gps.image_size)
+def _visuomotor(gps, task) -> PolicyInputs:
+    return PolicyInputs(config_dim=2 * task.nq, image_size=gps.image_size)
 
 
 #: What each `[gps] network` sees, by name (`config.NetworkKind` lists the same names).
 NETWORKS = {"mlp": _state, "full_state": _full_state, "visuomotor": _visuomotor}
 
 
-def policy_inputs(config, task) -> PolicyInputs:
-    """What `config.gps.network` sees on `task`."""
-    return NETWORKS[config.gps.network](config, task)
+def policy_inputs(gps, task) -> PolicyInputs:
+    """What the `[gps]` section's network sees on `task`."""
+    return NETWORKS[gps.network](gps, task)

@@ -162,7 +162,7 @@ def evaluate_methods(pipeline: Pipeline) -> dict[str, list[NetworkResult]]:
     pose_model = PoseModel.load(pipeline.pose_model_path)
     results = {}
     for method, config in runs.items():
-        inputs = policy_inputs(config, task)
+        inputs = policy_inputs(config.gps, task)
         target_of = None
         if method == "pose_prediction":  # the target's pose from the camera
             def target_of(obs, split, c, points=inputs.target_points):
@@ -270,7 +270,7 @@ def write_feature_point_figures(pipeline: Pipeline, task, times=(0, 0.25, 0.5, 0
     feature_points_rollout.gif (the same rollouts side by side)."""
     config = pipeline.method_runs()["end_to_end"]
     policy = _final_policy(pipeline.out / config.name)
-    inputs = policy_inputs(config, task)
+    inputs = policy_inputs(config.gps, task)
     trunk = policy.network.trunk
     graphdef, state = nnx.split(trunk)
     points_of = _compiled_points(graphdef)

@@ -41,6 +41,7 @@ from visuomotor.algorithms.base import (
     Learner,
     TrainingState,
     exploration_sd,
+    network_training,
 )
 from visuomotor.algorithms.step_size import StepSizeRule
 from visuomotor.config import ExperimentConfig
@@ -50,7 +51,6 @@ from visuomotor.gps.observations import policy_inputs
 from visuomotor.policy import (
     MIN_IMAGE_SIZE,
     GaussianPolicy,
-    TrainingSettings,
     covariance_from_precisions,
     dataset_loss,
     fit,
@@ -93,10 +93,8 @@ class GuidedPolicySearch(Learner):
             raise ValueError(f"gps.policy_replay = {g.policy_replay}: use 0 (this "
                              "iteration's samples alone) or more")
         self.step_size = StepSizeRule.from_config(config, task.T)
-        self.inputs = policy_inputs(config, task)
-        self.training = TrainingSettings(steps=g.train_steps, batch_size=g.batch_size,
-                                         learning_rate=g.learning_rate,
-                                         weight_decay=g.weight_decay, seed=config.seed)
+        self.inputs = policy_inputs(g, task)
+        self.training = network_training(g, config.seed)
         # The held-out conditions, on which only the network is ever run.
         self.test_task = task.test_split() if task.test_conditions else None
         self.test_agent = (make_agent(self.test_task, image_size=self.image_size())
