@@ -210,15 +210,16 @@ class PoseConfig:
     steps: int = 2000
     scene_images: int = 100
 
-    def problems(self) -> list[str]:
-        """What is out of range, each with its fix (empty: good to run)."""
+    def problems(self, name=lambda key: f"pose.{key}") -> list[str]:
+        """What is out of range, each with its fix (empty: good to run); `name` spells
+        a key as the user wrote it (a TOML key, or a command-line flag)."""
         problems = []
         if self.images < 10:
-            problems.append("pose.images must be at least 10 (a fifth is held out)")
+            problems.append(f"{name('images')} must be at least 10 (a fifth is held out)")
         if self.steps < 1:
-            problems.append("pose.steps must be at least 1")
+            problems.append(f"{name('steps')} must be at least 1")
         if self.scene_images < 0:
-            problems.append("pose.scene_images must be 0 or more")
+            problems.append(f"{name('scene_images')} must be 0 or more")
         return problems
 
 

@@ -97,3 +97,7 @@ def test_the_command_refuses_bad_options_with_the_fix(tmp_path, capsys):
     assert main(["pretrain-pose", "nope", "--image-size", "8", "-o", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "task 'nope'" in err and "--image-size must be at least 25" in err
+    assert main(["pretrain-pose", "arm7_cube", "--images", "5", "--scene-images", "-1",
+                 "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--images must be at least 10" in err and "--scene-images must be 0 or more" in err

@@ -52,12 +52,8 @@ class PoseExperiment:
         elif envs.make(self.task).hole_body is None:
             problems.append(f"task {self.task!r} has no target that moves (pick a task whose "
                             "conditions place a target, e.g. arm7_cube)")
-        if self.scene_images < 0:
-            problems.append("--scene-images must be 0 or more")
-        if self.images < 10:
-            problems.append("--images must be at least 10 (a fifth is held out)")
-        if self.steps < 1:
-            problems.append("--steps must be at least 1")
+        problems += PoseConfig(self.images, self.steps, self.scene_images).problems(
+            name=lambda key: "--" + key.replace("_", "-"))
         if self.image_size < MIN_IMAGE_SIZE:
             problems.append(f"--image-size must be at least {MIN_IMAGE_SIZE} (the convolutions "
                             "need it)")
