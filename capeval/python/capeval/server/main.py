@@ -39,6 +39,7 @@ from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQue
 from capeval.server.services.scoring import ScoringLimits, check_meteor_resources
 from capeval.server.services.submissions import SubmissionRefused
 from capeval.server.web import annotate, pages
+from capeval.server.web.deps import SignInFirst, page_error, signin_redirect
 
 log = logging.getLogger("capeval.server")
 HERE = Path(__file__).resolve().parent
@@ -114,7 +115,9 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
     async def http_error(request: Request, error: StarletteHTTPException):
         if request.url.path.startswith("/api") or request.url.path.startswith("/static"):
             return await http_exception_handler(request, error)
-        return pages.page_error(request, error.status_code, str(error.detail))
+        return page_error(request, error.status_code, str(error.detail))
+
+    app.add_exception_handler(SignInFirst, signin_redirect)
 
     app.middleware("http")(_log_requests)
     app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + 1024 * 1024)

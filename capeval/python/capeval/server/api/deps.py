@@ -4,7 +4,8 @@ A client proves who it is with its API token, either as ``Authorization: Bearer
 <token>`` (the API and `capeval submit`) or in the sign-in cookie the web pages set. The
 cookie is accepted only for reads (GET) on the API, so a page of another site cannot
 make a signed-in browser change anything through it; the web forms carry their own
-CSRF token instead (see `csrf_token`).
+CSRF token instead (see `csrf_token`). An annotator is known by the invitation cookie
+that /annotate/start sets; their page sends its CSRF token with every save.
 """
 
 from __future__ import annotations
@@ -14,14 +15,16 @@ import hmac
 from collections.abc import AsyncIterator, Iterator
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request
+from fastapi import Depends, Header, HTTPException, Request
 from sqlalchemy.orm import Session
 
 from capeval.server.auth import ANONYMOUS, Principal
-from capeval.server.models import Role
+from capeval.server.models import Annotator, Role
+from capeval.server.services import campaigns
 from capeval.server.tokens import lookup_token
 
 COOKIE = "capeval_token"
+ANNOTATOR_COOKIE = "capeval_annotator"
 
 
 async def session_slot(request: Request) -> AsyncIterator[None]:
@@ -119,3 +122,27 @@ def csrf_matches(cookie_token: str | None, submitted: str | None) -> bool:
     return bool(cookie_token and submitted
                 and hmac.compare_digest(csrf_token(cookie_token), submitted))
 
+
+
+def current_annotator(request: Request, session: SessionDep) -> Annotator | None:
+    """The annotator of the invitation cookie, or None (none, or a withdrawn one)."""
+    token = request.cookies.get(ANNOTATOR_COOKIE)
+    return campaigns.annotator_for(session, token) if token else None
+
+
+AnnotatorDep = Annotated[Annotator | None, Depends(current_annotator)]
+
+
+def annotator_writing(request: Request, annotator: AnnotatorDep,
+                      x_csrf_token: Annotated[str | None, Header(
+                          description="the annotation page's CSRF token")] = None
+                      ) -> Annotator:
+    """The annotator of a save, which must carry the CSRF token of their page."""
+    if annotator is None:
+        raise HTTPException(401, "open your invitation link again")
+    if not csrf_matches(request.cookies.get(ANNOTATOR_COOKIE), x_csrf_token):
+        raise HTTPException(403, "the page is out of date: reload it (your text is kept)")
+    return annotator
+
+
+WritingAnnotatorDep = Annotated[Annotator, Depends(annotator_writing)]

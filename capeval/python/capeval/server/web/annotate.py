@@ -17,21 +17,21 @@ import json
 from pathlib import Path
 from typing import Annotated
 
-from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
+from fastapi import APIRouter, Depends, HTTPException, Request, UploadFile
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
 
-from capeval.server.api.deps import SessionDep, csrf_matches, csrf_token
-from capeval.server.models import CaptionSlot
+from capeval.server.api.deps import (
+    ANNOTATOR_COOKIE,
+    AnnotatorDep,
+    SessionDep,
+    WritingAnnotatorDep,
+    csrf_token,
+)
+from capeval.server.models import Campaign, CaptionSlot
 from capeval.server.services import campaign_references, campaigns
-from capeval.server.web.pages import _check_form, _principal, _render, _signin_redirect
+from capeval.server.web.deps import PagePrincipal, SignedInForm, SignInFirst, render
 
 router = APIRouter(include_in_schema=False)
-COOKIE = "capeval_annotator"
-
-
-def _annotator(request: Request, session):
-    token = request.cookies.get(COOKIE)
-    return campaigns.annotator_for(session, token) if token else None
 
 
 @router.get("/annotate/start")
@@ -43,18 +43,17 @@ def start(invitation: str, request: Request, session: SessionDep):
     response = RedirectResponse("/annotate", status_code=303)
     # lax, not strict: the link arrives from another site (an e-mail), and a strict
     # cookie would not come back on the redirect; writes need the page's CSRF token.
-    response.set_cookie(COOKIE, invitation.strip(), httponly=True, samesite="lax",
+    response.set_cookie(ANNOTATOR_COOKIE, invitation.strip(), httponly=True, samesite="lax",
                         secure=request.app.state.settings.secure_cookies,
                         max_age=60 * 24 * 3600)
     return response
 
 
 @router.get("/annotate", response_class=HTMLResponse)
-def annotate_page(request: Request, session: SessionDep, slot: int | None = None):
-    annotator = _annotator(request, session)
-    principal = _principal(request, session)
+def annotate_page(request: Request, session: SessionDep, annotator: AnnotatorDep,
+                  principal: PagePrincipal, slot: int | None = None):
     if annotator is None:
-        return _render(request, "annotate.html", principal, annotator=None)
+        return render(request, "annotate.html", principal, annotator=None)
     mine = campaigns.history(session, annotator)
     shown = next((s for s in mine if s.id == slot), None) if slot is not None else None
     if slot is not None and shown is None:
@@ -69,21 +68,15 @@ def annotate_page(request: Request, session: SessionDep, slot: int | None = None
                  len(mine))
     previous = mine[index - 1] if index > 0 else None
     following = mine[index + 1] if index + 1 < len(mine) else None
-    return _render(request, "annotate.html", principal, annotator=annotator,
-                   campaign=annotator.campaign, slot=shown, previous=previous,
-                   following=following, written=written, progress=progress,
-                   csrf_annotator=csrf_token(request.cookies[COOKIE]))
+    return render(request, "annotate.html", principal, annotator=annotator,
+                  campaign=annotator.campaign, slot=shown, previous=previous,
+                  following=following, written=written, progress=progress,
+                  csrf_annotator=csrf_token(request.cookies[ANNOTATOR_COOKIE]))
 
 
 @router.post("/api/annotate/captions")
-async def save(request: Request, session: SessionDep):
+async def save(request: Request, session: SessionDep, annotator: WritingAnnotatorDep):
     """{slot_id, caption} -> {next} or 422 {problems: [{rule, message}]}."""
-    annotator = _annotator(request, session)
-    if annotator is None:
-        return JSONResponse({"detail": "open your invitation link again"}, status_code=401)
-    if not csrf_matches(request.cookies.get(COOKIE), request.headers.get("x-csrf-token")):
-        return JSONResponse({"detail": "the page is out of date: reload it (your text is "
-                                       "kept)"}, status_code=403)
     try:
         body = json.loads(await request.body())
         slot_id, text = int(body["slot_id"]), str(body["caption"])
@@ -106,8 +99,7 @@ async def save(request: Request, session: SessionDep):
 
 
 @router.get("/annotate/images/{slot_id}")
-def image(slot_id: int, request: Request, session: SessionDep):
-    annotator = _annotator(request, session)
+def image(slot_id: int, session: SessionDep, annotator: AnnotatorDep):
     slot = session.get(CaptionSlot, slot_id)
     if annotator is None or slot is None or slot.annotator_id != annotator.id:
         raise HTTPException(404, "no such image for you")
@@ -122,43 +114,39 @@ def image(slot_id: int, request: Request, session: SessionDep):
                     headers={"cache-control": "private, max-age=3600"})
 
 
-def _organiser(request: Request, session, slug: str):
-    principal = _principal(request, session)
+def organisers_campaign(slug: str, session: SessionDep, principal: PagePrincipal) -> Campaign:
     if principal.role is None:
-        return principal, None
+        raise SignInFirst
     if not principal.is_admin:
         raise HTTPException(403, "campaigns are for the organisers (an admin sign-in)")
     try:
-        return principal, campaigns.get_campaign(session, slug)
+        return campaigns.get_campaign(session, slug)
     except campaigns.CampaignError as error:
         raise HTTPException(404, str(error)) from None
 
 
+OrganisersCampaign = Annotated[Campaign, Depends(organisers_campaign)]
+
+
 @router.get("/campaigns/{slug}", response_class=HTMLResponse)
-def campaign_page(slug: str, request: Request, session: SessionDep):
-    principal, campaign = _organiser(request, session, slug)
-    if campaign is None:
-        return _signin_redirect(request)
+def campaign_page(request: Request, session: SessionDep, campaign: OrganisersCampaign,
+                  principal: PagePrincipal):
     return _campaign(request, session, principal, campaign)
 
 
 def _campaign(request: Request, session, principal, campaign, status_code: int = 200,
               problems: list[str] = (), notice: str = "") -> HTMLResponse:
     progress = campaigns.progress(session, campaign)
-    return _render(request, "campaign.html", principal, status_code=status_code,
-                   campaign=campaign, progress=progress,
-                   histogram=_histogram(progress.lengths), problems=list(problems),
-                   notice=notice)
+    return render(request, "campaign.html", principal, status_code=status_code,
+                  campaign=campaign, progress=progress,
+                  histogram=_histogram(progress.lengths), problems=list(problems),
+                  notice=notice)
 
 
 @router.post("/campaigns/{slug}/images", response_class=HTMLResponse)
-def upload_images(slug: str, request: Request, session: SessionDep,
-                  files: list[UploadFile], csrf: Annotated[str, Form()] = ""):
+def upload_images(request: Request, session: SessionDep, campaign: OrganisersCampaign,
+                  principal: SignedInForm, files: list[UploadFile]):
     """The organiser's upload: every file is an image of the campaign, or none is."""
-    principal, campaign = _organiser(request, session, slug)
-    if campaign is None:
-        return _signin_redirect(request)
-    _check_form(request, principal, csrf, team_only=False)
     try:
         added = campaigns.add_images(session, campaign, [
             campaigns.NewImage(f.filename or "unnamed", data=f.file.read()) for f in files])
@@ -172,21 +160,15 @@ def upload_images(slug: str, request: Request, session: SessionDep,
 
 
 @router.get("/campaigns/{slug}/progress.json")
-def progress_json(slug: str, request: Request, session: SessionDep):
+def progress_json(session: SessionDep, campaign: OrganisersCampaign):
     """What the campaign page polls to stay current (static/campaign.js)."""
-    _, campaign = _organiser(request, session, slug)
-    if campaign is None:
-        raise HTTPException(401, "sign in as an organiser")
     p = campaigns.counts(session, campaign)
     return {"captions": p.captions, "slots": p.slots, "images": p.images,
             "complete_images": p.complete_images, "fraction": p.fraction}
 
 
 @router.get("/campaigns/{slug}/captions.json")
-def export(slug: str, request: Request, session: SessionDep):
-    _, campaign = _organiser(request, session, slug)
-    if campaign is None:
-        return _signin_redirect(request)
+def export(slug: str, session: SessionDep, campaign: OrganisersCampaign):
     return JSONResponse(campaign_references.export_annotations(session, campaign), headers={
         "content-disposition": f'attachment; filename="captions_{slug}.json"'})
 
@@ -200,6 +182,3 @@ def _histogram(lengths) -> dict:
     bars = [{"x": (k - low) * width, "h": round(height * lengths.get(k, 0) / top),
              "words": k, "count": lengths.get(k, 0)} for k in range(low, high + 1)]
     return {"bars": bars, "width": (high - low + 1) * width, "height": height, "bar": bar}
-
-
-

@@ -1,34 +1,24 @@
 """The web pages: challenges, leaderboards, sign-in, upload, a team's submissions.
 
-Pages read the sign-in cookie (set by /signin from a team's API token). Every form that
-changes something carries a CSRF token derived from that cookie and is refused without
-it. Leaderboards sort on the server (links in the column headers), so they work without
+Pages read the sign-in cookie (set by /signin from a team's API token); who is asking
+and the CSRF check of every form that changes something are dependencies (web/deps.py).
+Leaderboards sort on the server (links in the column headers), so they work without
 JavaScript; the only script refreshes the status of unfinished submissions.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Annotated
 
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
-from fastapi.responses import HTMLResponse, RedirectResponse, Response
-from fastapi.templating import Jinja2Templates
+from fastapi.responses import HTMLResponse, RedirectResponse
 from sqlalchemy import select
 from sqlalchemy.orm import selectinload
 
-from capeval.evaluation import DISPLAY_NAMES, __version__
 from capeval.server import crud
-from capeval.server.api.deps import (
-    ANONYMOUS,
-    COOKIE,
-    Principal,
-    SessionDep,
-    csrf_matches,
-    csrf_token,
-    principal_for,
-)
-from capeval.server.models import Challenge, Role, Split, Status
+from capeval.server.api.deps import COOKIE, SessionDep, principal_for
+from capeval.server.auth import ANONYMOUS, Principal
+from capeval.server.models import Challenge, Split
 from capeval.server.services import uploads
 from capeval.server.services.leaderboards import (
     DEFAULT_SORT,
@@ -41,64 +31,37 @@ from capeval.server.services.leaderboards import (
 )
 from capeval.server.services.submissions import SubmissionRefused
 from capeval.server.services.uploads import check_description
+from capeval.server.web.deps import (
+    PagePrincipal,
+    SignedInForm,
+    SignedInPage,
+    TeamForm,
+    TeamPage,
+    render,
+)
 
 router = APIRouter(include_in_schema=False)
-templates = Jinja2Templates(directory=Path(__file__).resolve().parent / "templates")
-templates.env.globals.update(DISPLAY_NAMES=DISPLAY_NAMES, METRIC_KEYS=METRIC_KEYS,
-                             version=__version__)
-FINISHED = (Status.SCORED, Status.FAILED)
-
-
-def _principal(request: Request, session) -> Principal:
-    token = request.cookies.get(COOKIE)
-    principal = principal_for(session, token)
-    request.state.principal = principal
-    return principal
-
-
-def _render(request: Request, name: str, principal: Principal, status_code: int = 200,
-            **context) -> HTMLResponse:
-    token = request.cookies.get(COOKIE)
-    return templates.TemplateResponse(
-        request, name, {"principal": principal, "csrf": csrf_token(token) if token else "",
-                        "finished": FINISHED, **context}, status_code=status_code)
-
-
-def _check_form(request: Request, principal: Principal, csrf: str | None,
-                team_only: bool = True) -> None:
-    if principal.role is None:
-        raise HTTPException(401, "sign in first")
-    if team_only and principal.role is not Role.TEAM:
-        raise HTTPException(403, "only a team can do this")
-    if not csrf_matches(request.cookies.get(COOKIE), csrf):
-        raise HTTPException(403, "the form is out of date (CSRF check failed): reload the "
-                                 "page and try again")
-
-
-def _signin_redirect(request: Request) -> RedirectResponse:
-    return RedirectResponse(f"/signin?next={request.url.path}", status_code=303)
 
 
 @router.get("/", response_class=HTMLResponse)
-def index(request: Request, session: SessionDep):
-    principal = _principal(request, session)
+def index(request: Request, session: SessionDep, principal: PagePrincipal):
     challenges = session.scalars(select(Challenge).order_by(Challenge.id).options(
         selectinload(Challenge.splits).selectinload(Split.reference_sets))).all()
-    return _render(request, "index.html", principal, challenges=challenges)
+    return render(request, "index.html", principal, challenges=challenges)
 
 
 @router.get("/challenges/{slug}", response_class=HTMLResponse)
-def challenge_page(slug: str, request: Request, session: SessionDep):
-    principal = _principal(request, session)
-    return _render(request, "challenge.html", principal,
-                   challenge=crud.challenge_or_404(session, slug))
+def challenge_page(slug: str, request: Request, session: SessionDep,
+                   principal: PagePrincipal):
+    return render(request, "challenge.html", principal,
+                  challenge=crud.challenge_or_404(session, slug))
 
 
 @router.get("/challenges/{slug}/leaderboard", response_class=HTMLResponse)
 def leaderboard_page(slug: str, request: Request, session: SessionDep,
-                     split: str | None = None, reference_set: str | None = None,
-                     sort: str = DEFAULT_SORT, order: str = "desc"):
-    principal = _principal(request, session)
+                     principal: PagePrincipal, split: str | None = None,
+                     reference_set: str | None = None, sort: str = DEFAULT_SORT,
+                     order: str = "desc"):
     challenge = crud.challenge_or_404(session, slug)
     if not challenge.splits:
         raise HTTPException(404, f"challenge {slug} has no splits yet")
@@ -108,14 +71,14 @@ def leaderboard_page(slug: str, request: Request, session: SessionDep,
         sort = DEFAULT_SORT
     descending = order != "asc"
     entries = leaderboard(session, the_split, rs, sort=sort, descending=descending)
-    return _render(request, "leaderboard.html", principal, challenge=challenge,
-                   split=the_split, reference_set=rs, entries=entries, sort=sort,
-                   descending=descending)
+    return render(request, "leaderboard.html", principal, challenge=challenge,
+                  split=the_split, reference_set=rs, entries=entries, sort=sort,
+                  descending=descending)
 
 
 @router.get("/signin", response_class=HTMLResponse)
-def signin_page(request: Request, session: SessionDep, next: str = "/submissions"):
-    return _render(request, "signin.html", _principal(request, session), next=_safe(next))
+def signin_page(request: Request, principal: PagePrincipal, next: str = "/submissions"):
+    return render(request, "signin.html", principal, next=_safe(next))
 
 
 @router.post("/signin")
@@ -123,9 +86,9 @@ def signin(request: Request, session: SessionDep, token: Annotated[str, Form()],
            next: Annotated[str, Form()] = "/submissions"):
     principal = principal_for(session, token.strip())
     if principal is ANONYMOUS:
-        return _render(request, "signin.html", ANONYMOUS, status_code=401, next=_safe(next),
-                       error="That token is not valid (wrong, or revoked). Paste the whole "
-                             "token, starting with cpe_.")
+        return render(request, "signin.html", ANONYMOUS, status_code=401, next=_safe(next),
+                      error="That token is not valid (wrong, or revoked). Paste the whole "
+                            "token, starting with cpe_.")
     response = RedirectResponse(_safe(next), status_code=303)
     response.set_cookie(COOKIE, token.strip(), httponly=True, samesite="strict",
                         secure=request.app.state.settings.secure_cookies,
@@ -134,31 +97,24 @@ def signin(request: Request, session: SessionDep, token: Annotated[str, Form()],
 
 
 @router.post("/signout")
-def signout(request: Request, session: SessionDep, csrf: Annotated[str, Form()] = ""):
-    _check_form(request, _principal(request, session), csrf, team_only=False)
+def signout(principal: SignedInForm):
     response = RedirectResponse("/", status_code=303)
     response.delete_cookie(COOKIE)
     return response
 
 
 @router.get("/challenges/{slug}/submit", response_class=HTMLResponse)
-def submit_page(slug: str, request: Request, session: SessionDep):
-    principal = _principal(request, session)
-    if principal.role is not Role.TEAM:
-        return _signin_redirect(request)
-    return _render(request, "submit.html", principal,
-                   challenge=crud.challenge_or_404(session, slug), problems=[], form={})
+def submit_page(slug: str, request: Request, session: SessionDep, principal: TeamPage):
+    return render(request, "submit.html", principal,
+                  challenge=crud.challenge_or_404(session, slug), problems=[], form={})
 
 
 @router.post("/challenges/{slug}/submit", response_class=HTMLResponse)
-def submit_form(slug: str, request: Request, session: SessionDep,
-                      file: UploadFile, csrf: Annotated[str, Form()] = "",
-                      split: Annotated[str, Form()] = "",
-                      method_name: Annotated[str, Form()] = "",
-                      description: Annotated[str, Form()] = "",
-                      paper_url: Annotated[str, Form()] = ""):
-    principal = _principal(request, session)
-    _check_form(request, principal, csrf)
+def submit_form(slug: str, request: Request, session: SessionDep, principal: TeamForm,
+                file: UploadFile, split: Annotated[str, Form()] = "",
+                method_name: Annotated[str, Form()] = "",
+                description: Annotated[str, Form()] = "",
+                paper_url: Annotated[str, Form()] = ""):
     challenge = crud.challenge_or_404(session, slug)
     data = file.file.read(request.app.state.settings.max_upload_bytes + 1)  # in a worker thread
     form = {"split": split, "method_name": method_name, "description": description,
@@ -170,47 +126,40 @@ def submit_form(slug: str, request: Request, session: SessionDep,
                                    method_name=method_name, description=description,
                                    paper_url=paper_url or None)
     except SubmissionRefused as refusal:
-        return _render(request, "submit.html", principal, status_code=refusal.status,
-                       challenge=challenge, problems=refusal.problems, form=form)
+        return render(request, "submit.html", principal, status_code=refusal.status,
+                      challenge=challenge, problems=refusal.problems, form=form)
     return RedirectResponse("/submissions", status_code=303)
 
 
 @router.get("/submissions", response_class=HTMLResponse)
-def submissions_page(request: Request, session: SessionDep):
-    principal = _principal(request, session)
-    if principal.role is None:
-        return _signin_redirect(request)
+def submissions_page(request: Request, session: SessionDep, principal: SignedInPage):
     subs = crud.team_submissions(session, principal)
     published = set() if principal.is_admin else published_among(session, (s.id for s in subs))
-    return _render(request, "submissions.html", principal, submissions=subs,
-                   published=published)
+    return render(request, "submissions.html", principal, submissions=subs,
+                  published=published)
 
 
 @router.get("/submissions/{submission_id}", response_class=HTMLResponse)
-def submission_page(submission_id: int, request: Request, session: SessionDep):
-    principal = _principal(request, session)
-    if principal.role is None:
-        return _signin_redirect(request)
+def submission_page(submission_id: int, request: Request, session: SessionDep,
+                    principal: SignedInPage):
     return _submission(request, session, principal,
                        crud.submission_or_404(session, principal, submission_id))
 
 
 def _submission(request: Request, session, principal: Principal, sub, status_code: int = 200,
                 problems: list[str] = ()) -> HTMLResponse:
-    return _render(request, "submission.html", principal, status_code=status_code, sub=sub,
-                   scores=sorted(sub.scores, key=lambda s: s.reference_set_id),
-                   published=bool(published_among(session, [sub.id])),
-                   problems=list(problems))
+    return render(request, "submission.html", principal, status_code=status_code, sub=sub,
+                  scores=sorted(sub.scores, key=lambda s: s.reference_set_id),
+                  published=bool(published_among(session, [sub.id])),
+                  problems=list(problems))
 
 
 @router.post("/submissions/{submission_id}/publish")
 def publish_form(submission_id: int, request: Request, session: SessionDep,
-                 csrf: Annotated[str, Form()] = "", method_name: Annotated[str, Form()] = "",
+                 principal: TeamForm, method_name: Annotated[str, Form()] = "",
                  description: Annotated[str, Form()] = "",
                  paper_url: Annotated[str, Form()] = "",
                  action: Annotated[str, Form()] = "publish"):
-    principal = _principal(request, session)
-    _check_form(request, principal, csrf)
     sub = crud.submission_or_404(session, principal, submission_id)
     try:
         if action == "unpublish":
@@ -232,9 +181,3 @@ def publish_form(submission_id: int, request: Request, session: SessionDep,
 def _safe(target: str) -> str:
     """Only redirect within this site (no //evil.example)."""
     return target if target.startswith("/") and not target.startswith("//") else "/submissions"
-
-
-def page_error(request: Request, status_code: int, detail: str) -> Response:
-    principal = getattr(request.state, "principal", ANONYMOUS)
-    return _render(request, "error.html", principal, status_code=status_code, code=status_code,
-                   detail=detail)
