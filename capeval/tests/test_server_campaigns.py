@@ -8,6 +8,7 @@ from collections import Counter
 from datetime import timedelta
 
 import pytest
+from server_data import bearer
 from sqlalchemy import select
 
 from capeval.server.models import CaptionSlot, utcnow
@@ -281,7 +282,7 @@ def test_the_human_baseline_of_val2014_reproduces_the_official_scores(coco_data_
 def test_the_annotators_api_needs_the_invitation_and_the_pages_token(server, sessions):
     from capeval.server.api.deps import csrf_token
 
-    client, _ = server
+    client, tokens = server
     with sessions() as session:
         campaign = _campaign(session, images=1, quota=1)
         token = cs.invite(session, campaign, "ann")
@@ -303,5 +304,42 @@ def test_the_annotators_api_needs_the_invitation_and_the_pages_token(server, ses
     done = client.post(save, json={"slot_id": slot_id, "caption": GOOD}, headers=headers)
     assert done.status_code == 200 and done.json()["next"] == "/annotate"
     assert 'id="done"' in client.get("/annotate").text
+    progress = "/api/campaigns/test-captions/progress"  # what the campaign page polls
+    assert client.get(progress).status_code == 401
+    assert client.get(progress, headers=bearer(tokens["alpha"])).status_code == 403
+    assert client.get(progress, headers=bearer(tokens["admin"])).json() == {
+        "captions": 1, "slots": 1, "images": 1, "complete_images": 1, "fraction": 1.0}
+    assert client.get("/api/campaigns/nope/progress",
+                      headers=bearer(tokens["admin"])).status_code == 404
     assert client.get("/campaigns/test-captions").status_code == 200  # a sign-in page
     assert "/signin" in str(client.get("/campaigns/test-captions").url)
+
+
+def test_the_openapi_schema_lists_the_campaign_routes_with_their_models():
+    from fastapi.testclient import TestClient
+
+    from capeval.server.core.config import load_settings
+    from capeval.server.main import create_app
+
+    app = create_app(load_settings(database_url="sqlite://", queue="in-process",
+                                   log_format="text"), configure_logs=False)
+    spec = TestClient(app).get("/api/openapi.json").json()  # served without a database
+
+    def model(part: dict) -> str:
+        return part["content"]["application/json"]["schema"]["$ref"].rsplit("/", 1)[1]
+
+    save = spec["paths"]["/api/annotate/captions"]["post"]
+    assert model(save["requestBody"]) == "CaptionIn"
+    assert model(save["responses"]["200"]) == "CaptionSavedOut"
+    assert model(save["responses"]["422"]) == "CaptionRefusedOut"
+    assert {"401", "403", "404"} <= set(save["responses"])
+    assert "x-csrf-token" in {p["name"] for p in save["parameters"]}
+    progress = spec["paths"]["/api/campaigns/{slug}/progress"]["get"]
+    assert model(progress["responses"]["200"]) == "CampaignProgressOut"
+    schemas = spec["components"]["schemas"]
+    assert set(schemas["CaptionSavedOut"]["properties"]) == {"saved", "next"}
+    assert set(schemas["CaptionProblemOut"]["properties"]) == {"rule", "message"}
+    assert set(schemas["CampaignProgressOut"]["properties"]) == {
+        "captions", "slots", "images", "complete_images", "fraction"}
+    # the pages stay out of it, and so does the captions' export (a page's download)
+    assert not [path for path in spec["paths"] if not path.startswith("/api/")]

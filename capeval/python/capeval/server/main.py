@@ -26,7 +26,7 @@ from fastapi_offline import FastAPIOffline
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from capeval.evaluation import __version__
-from capeval.server.api.routes import admin, challenges, health, submissions
+from capeval.server.api.routes import admin, campaigns, challenges, health, submissions
 from capeval.server.core.config import Settings, load_settings
 from capeval.server.core.db import (
     make_engine,
@@ -98,7 +98,7 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
     app.state.settings = settings
 
     api = APIRouter(prefix="/api")
-    for module in (health, challenges, submissions, admin):
+    for module in (health, challenges, submissions, campaigns, admin):
         api.include_router(module.router)
     app.include_router(api)
     app.include_router(pages.router)

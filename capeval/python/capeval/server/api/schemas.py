@@ -131,3 +131,34 @@ class HealthOut(BaseModel):
 
 class RescoreOut(BaseModel):
     queued: list[int]
+
+
+class CaptionIn(BaseModel):
+    slot_id: int = Field(description="the image slot of the annotation page (data-slot)")
+    caption: str
+
+
+class CaptionSavedOut(BaseModel):
+    saved: bool
+    next: str = Field(examples=["/annotate?slot=12"],
+                      description="the page to show next: the annotator's next image, or "
+                                  "/annotate for a new one")
+
+
+class CaptionProblemOut(BaseModel):
+    rule: str = Field(examples=["min_words"],
+                      description="empty, min_words, there_is, duplicate or lease")
+    message: str = Field(description="what to change, in the annotator's words")
+
+
+class CaptionRefusedOut(BaseModel):
+    problems: list[CaptionProblemOut]
+
+
+class CampaignProgressOut(BaseModel):
+    captions: int = Field(description="captions written so far")
+    slots: int = Field(description="captions the campaign asks for (images x captions "
+                                   "per image)")
+    images: int
+    complete_images: int = Field(description="images with all their captions")
+    fraction: float = Field(description="captions / slots")

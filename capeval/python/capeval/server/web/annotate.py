@@ -6,27 +6,21 @@ image of the campaign, the instructions, a caption box, previous/next through wh
 they have captioned, and their progress. The page checks the rules it can in the
 browser (static/annotate.js) and keeps what is typed in the browser's storage until the
 server has it, so a reload or a lost connection loses nothing; the server checks again
-(and what only it can: duplicates, leases) and says why it refuses. Organisers (an
-admin sign-in) see a campaign's progress, annotators, caption lengths and flagged
-captions at /campaigns/{slug}, and download its captions as a COCO file.
+(and what only it can: duplicates, leases) and says why it refuses (the save is an API
+route: api/routes/campaigns.py). Organisers (an admin sign-in) see a campaign's
+progress, annotators, caption lengths and flagged captions at /campaigns/{slug}, and
+download its captions as a COCO file.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request, UploadFile
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
 
-from capeval.server.api.deps import (
-    ANNOTATOR_COOKIE,
-    AnnotatorDep,
-    SessionDep,
-    WritingAnnotatorDep,
-    csrf_token,
-)
+from capeval.server.api.deps import ANNOTATOR_COOKIE, AnnotatorDep, SessionDep, csrf_token
 from capeval.server.models import Campaign, CaptionSlot
 from capeval.server.services import campaign_references, campaigns
 from capeval.server.web.deps import PagePrincipal, SignedInForm, SignInFirst, render
@@ -52,6 +46,8 @@ def start(invitation: str, request: Request, session: SessionDep):
 @router.get("/annotate", response_class=HTMLResponse)
 def annotate_page(request: Request, session: SessionDep, annotator: AnnotatorDep,
                   principal: PagePrincipal, slot: int | None = None):
+    """The next image to caption (or `slot`, one of the annotator's); the page's script
+    saves through the API (POST /api/annotate/captions)."""
     if annotator is None:
         return render(request, "annotate.html", principal, annotator=None)
     mine = campaigns.history(session, annotator)
@@ -72,30 +68,6 @@ def annotate_page(request: Request, session: SessionDep, annotator: AnnotatorDep
                   campaign=annotator.campaign, slot=shown, previous=previous,
                   following=following, written=written, progress=progress,
                   csrf_annotator=csrf_token(request.cookies[ANNOTATOR_COOKIE]))
-
-
-@router.post("/api/annotate/captions")
-async def save(request: Request, session: SessionDep, annotator: WritingAnnotatorDep):
-    """{slot_id, caption} -> {next} or 422 {problems: [{rule, message}]}."""
-    try:
-        body = json.loads(await request.body())
-        slot_id, text = int(body["slot_id"]), str(body["caption"])
-    except (ValueError, KeyError, TypeError):
-        return JSONResponse({"detail": 'send {"slot_id": <int>, "caption": <text>}'},
-                            status_code=422)
-    try:
-        campaigns.save_caption(session, annotator, slot_id, text)
-        session.commit()
-    except campaigns.CaptionRefused as refusal:
-        session.rollback()
-        return JSONResponse({"problems": [{"rule": p.rule, "message": p.message}
-                                          for p in refusal.problems]}, status_code=422)
-    except campaigns.CampaignError as error:
-        session.rollback()
-        return JSONResponse({"detail": str(error)}, status_code=404)
-    mine = [s.id for s in campaigns.history(session, annotator)]
-    later = mine[mine.index(slot_id) + 1:] if slot_id in mine else []
-    return {"saved": True, "next": f"/annotate?slot={later[0]}" if later else "/annotate"}
 
 
 @router.get("/annotate/images/{slot_id}")
@@ -131,6 +103,8 @@ OrganisersCampaign = Annotated[Campaign, Depends(organisers_campaign)]
 @router.get("/campaigns/{slug}", response_class=HTMLResponse)
 def campaign_page(request: Request, session: SessionDep, campaign: OrganisersCampaign,
                   principal: PagePrincipal):
+    """Progress (kept current by static/campaign.js polling the API), annotators,
+    caption lengths, flagged captions; the image upload and the export."""
     return _campaign(request, session, principal, campaign)
 
 
@@ -159,16 +133,10 @@ def upload_images(request: Request, session: SessionDep, campaign: OrganisersCam
                      notice=f"added {len(added)} image{'s' if len(added) != 1 else ''}")
 
 
-@router.get("/campaigns/{slug}/progress.json")
-def progress_json(session: SessionDep, campaign: OrganisersCampaign):
-    """What the campaign page polls to stay current (static/campaign.js)."""
-    p = campaigns.counts(session, campaign)
-    return {"captions": p.captions, "slots": p.slots, "images": p.images,
-            "complete_images": p.complete_images, "fraction": p.fraction}
-
-
 @router.get("/campaigns/{slug}/captions.json")
 def export(slug: str, session: SessionDep, campaign: OrganisersCampaign):
+    """The campaign's captions as a COCO file. A download of the page, not an API route:
+    they may be a private split's references, which no API response carries."""
     return JSONResponse(campaign_references.export_annotations(session, campaign), headers={
         "content-disposition": f'attachment; filename="captions_{slug}.json"'})
 

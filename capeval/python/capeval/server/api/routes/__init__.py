@@ -1,1 +1,2 @@
-"""One module per resource: health, challenges (and leaderboards), submissions, admin."""
+"""One module per resource: health, challenges (and leaderboards), submissions, caption
+campaigns, admin."""
