@@ -20,6 +20,12 @@ from capeval.server.models import (
 )
 
 
+def challenges(session: Session) -> list[Challenge]:
+    """Every challenge, oldest first, with its splits and their reference sets loaded."""
+    return list(session.scalars(select(Challenge).order_by(Challenge.id).options(
+        selectinload(Challenge.splits).selectinload(Split.reference_sets))))
+
+
 def challenge_or_404(session: Session, slug: str) -> Challenge:
     challenge = session.scalar(select(Challenge).where(Challenge.slug == slug)
                                .options(selectinload(Challenge.splits)

@@ -12,13 +12,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
-from sqlalchemy import select
-from sqlalchemy.orm import selectinload
 
 from capeval.server import crud
 from capeval.server.api.deps import COOKIE, SessionDep, principal_for
 from capeval.server.auth import ANONYMOUS, Principal
-from capeval.server.models import Challenge, Split
 from capeval.server.services import uploads
 from capeval.server.services.leaderboards import (
     DEFAULT_SORT,
@@ -45,9 +42,7 @@ router = APIRouter(include_in_schema=False)
 
 @router.get("/", response_class=HTMLResponse)
 def index(request: Request, session: SessionDep, principal: PagePrincipal):
-    challenges = session.scalars(select(Challenge).order_by(Challenge.id).options(
-        selectinload(Challenge.splits).selectinload(Split.reference_sets))).all()
-    return render(request, "index.html", principal, challenges=challenges)
+    return render(request, "index.html", principal, challenges=crud.challenges(session))
 
 
 @router.get("/challenges/{slug}", response_class=HTMLResponse)

@@ -5,13 +5,10 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Query
-from sqlalchemy import select
-from sqlalchemy.orm import selectinload
 
 from capeval.server import crud
 from capeval.server.api.deps import SessionDep
 from capeval.server.api.schemas import ChallengeOut, LeaderboardOut
-from capeval.server.models import Challenge, Split
 from capeval.server.services.leaderboards import DEFAULT_SORT, METRIC_KEYS, leaderboard
 
 router = APIRouter(tags=["challenges"])
@@ -21,9 +18,7 @@ Metric = Literal[METRIC_KEYS]  # type: ignore[valid-type]
 
 @router.get("/challenges", response_model=list[ChallengeOut])
 def list_challenges(session: SessionDep) -> list[ChallengeOut]:
-    challenges = session.scalars(select(Challenge).order_by(Challenge.id).options(
-        selectinload(Challenge.splits).selectinload(Split.reference_sets)))
-    return [ChallengeOut.of(c) for c in challenges]
+    return [ChallengeOut.of(c) for c in crud.challenges(session)]
 
 
 @router.get("/challenges/{slug}", response_model=ChallengeOut)
