@@ -11,6 +11,7 @@ import io
 import json
 
 import pytest
+from playwright.sync_api import expect
 from server_data import running_server
 
 from capeval.cli import main
@@ -19,6 +20,7 @@ from capeval.server.services import campaigns as cs
 
 FIRST = "A brown dog lies asleep on a green sofa by the window"
 SECOND = "A red kite flies high over a sandy beach on a windy day"
+WAIT = 20_000  # ms, for the pages' actions and expect() alike (a loaded CI machine is slow)
 
 
 def _png(colour: tuple[int, int, int]) -> bytes:
@@ -44,7 +46,20 @@ def _setup(sessions) -> dict[str, str]:
 
 def _save(page, text: str) -> None:
     page.fill("#caption", text)
-    page.click("#save")
+    page.click("#save")  # waits for the page's script to enable it
+
+
+def _save_and_next(page, text: str | None = None) -> None:
+    """Save `text` (None: what the box holds), then wait for the next image's page (or
+    the last one's: none left); not for something the page being left has too, which
+    would match before the save is in."""
+    slot = page.locator("#caption-form").get_attribute("data-slot")
+    if text is None:
+        page.click("#save")
+    else:
+        _save(page, text)
+    expect(page.locator(f"#caption-form:not([data-slot='{slot}']), #done")).to_be_visible(
+        timeout=WAIT)
 
 
 @pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
@@ -54,38 +69,38 @@ def test_annotators_caption_and_the_organiser_exports_the_campaign(
     tokens = _setup(sessions)
     with running_server(database_url) as url:
         ann = browser.new_context(viewport={"width": 1200, "height": 800}).new_page()
-        ann.set_default_timeout(20_000)
+        ann.set_default_timeout(WAIT)
         ann.goto(f"{url}/annotate/start?invitation={tokens['ann']}")
         ann.wait_for_url("**/annotate")
         assert "Do not start the sentences with" in ann.locator(".instructions").inner_text()
         assert ann.evaluate("document.querySelector('img.to-caption').naturalWidth") == 96
         first_slot = ann.locator("#caption-form").get_attribute("data-slot")
 
+        problems = ann.locator("#problems")
         _save(ann, "A dog on a sofa.")  # refused in the browser, with the reason
-        assert "at least 8 words (this caption has 5)" in ann.locator("#problems").inner_text()
+        expect(problems).to_contain_text("at least 8 words (this caption has 5)", timeout=WAIT)
         _save(ann, "There is a dog asleep on a green sofa by the window")
-        ann.wait_for_selector("#problems >> text=Do not start with")
+        expect(problems).to_contain_text("Do not start with", timeout=WAIT)
         ann.screenshot(path=str(artifacts / "annotate_problem.png"), full_page=True)
-        _save(ann, FIRST)
-        ann.wait_for_function(f"document.querySelector('#caption-form') === null || "
-                              f"document.querySelector('#caption-form').dataset.slot "
-                              f"!== '{first_slot}'")
-        assert "You have written 1 caption" in ann.locator("#progress").inner_text()
+        _save_and_next(ann, FIRST)
+        expect(ann.locator("#progress")).to_contain_text("You have written 1 caption",
+                                                         timeout=WAIT)
 
         ann.click("#previous")  # back to the first image, its caption there to correct
         ann.wait_for_url(f"**/annotate?slot={first_slot}")
         assert ann.input_value("#caption") == FIRST
+        following = ann.locator("#next").get_attribute("href")
         ann.click("#next")
-        ann.wait_for_url("**/annotate*")
+        ann.wait_for_url(lambda address: address.endswith(following))  # and its script ran
         ann.fill("#caption", "A blue wall with half a sentence")
         ann.reload()  # mid-caption: the text comes back
         assert ann.input_value("#caption") == "A blue wall with half a sentence"
         assert ann.locator("#draft-note").is_visible()
-        _save(ann, SECOND)
-        ann.wait_for_selector("#done")  # both images captioned
+        _save_and_next(ann, SECOND)
+        expect(ann.locator("#done")).to_be_visible(timeout=WAIT)  # both images captioned
 
         organiser = browser.new_context().new_page()  # watches from here on
-        organiser.set_default_timeout(20_000)
+        organiser.set_default_timeout(WAIT)
         organiser.goto(f"{url}/campaigns/bench")
         assert "/signin" in organiser.url
         organiser.fill("input[name=token]", tokens["organiser"])
@@ -94,9 +109,13 @@ def test_annotators_caption_and_the_organiser_exports_the_campaign(
         assert "50%: 2 of 4 captions" in organiser.locator("#progress").inner_text()
 
         bob = browser.new_context().new_page()
-        bob.set_default_timeout(20_000)
+        bob.set_default_timeout(WAIT)
+        bob.route("**/static/annotate.js", lambda route: route.abort())
         bob.goto(f"{url}/annotate/start?invitation={tokens['bob']}")
         bob.wait_for_url("**/annotate")
+        expect(bob.locator("#save")).to_be_disabled()  # no script: no native submit either
+        bob.unroute("**/static/annotate.js")
+        bob.reload()
         _save(bob, FIRST.lower())  # what only the server can check: a duplicate
         bob.wait_for_selector("#problems >> text=already has this caption")
         bob.route("**/api/annotate/captions", lambda route: route.abort())
@@ -105,10 +124,21 @@ def test_annotators_caption_and_the_organiser_exports_the_campaign(
         bob.unroute("**/api/annotate/captions")
         bob.reload()
         assert bob.input_value("#caption") == "A sleeping dog curled up on the cushions of a couch"
+        held = []  # the save of the restored text, held back: the form is frozen meanwhile
+        bob.route("**/api/annotate/captions", held.append)
+        slot = bob.locator("#caption-form").get_attribute("data-slot")
         bob.click("#save")
-        bob.wait_for_selector("#caption-form textarea:text-is('')")
-        _save(bob, "A kite in the sky above people walking on the sand")
-        bob.wait_for_selector("#done")
+        expect(bob.locator("#caption")).not_to_be_editable(timeout=WAIT)
+        expect(bob.locator("#save")).to_be_disabled(timeout=WAIT)
+        while not held:  # the route's handler runs while this thread waits on the page
+            bob.wait_for_timeout(20)
+        held[0].continue_()
+        bob.unroute("**/api/annotate/captions")
+        expect(bob.locator(f"#caption-form:not([data-slot='{slot}'])")).to_be_visible(
+            timeout=WAIT)
+        expect(bob.locator("#caption")).to_have_value("", timeout=WAIT)  # the second image
+        _save_and_next(bob, "A kite in the sky above people walking on the sand")
+        expect(bob.locator("#done")).to_be_visible(timeout=WAIT)
         bob.screenshot(path=str(artifacts / "annotate_done.png"), full_page=True)
 
         # the page follows the annotators without a reload
