@@ -6,9 +6,11 @@ test-artifacts/ at the repository root)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
+from playwright.sync_api import expect
 from server_data import RESULTS, make_challenge, results_json, running_server
 
 
@@ -35,8 +37,9 @@ def test_a_team_submits_watches_it_score_publishes_and_finds_it_on_the_leaderboa
         page.click("#submit-form button[type=submit]")
         page.wait_for_url("**/submissions")
         row = page.locator("#submissions tbody tr").first
-        # The status changes from queued to scored without a manual reload.
-        page.wait_for_selector("#submissions .status[data-status=scored]")
+        # The status changes from queued to scored without a manual reload; live.js then
+        # reloads the page for the scores (the badge says "scored" before they are there).
+        expect(row.locator("td.cider")).to_have_text(re.compile(r"^\d"), timeout=20_000)
         assert row.locator(".status").inner_text() == "scored"
         assert float(row.locator("td.cider").inner_text()) > 0
 
