@@ -8,7 +8,7 @@ from server_data import RESULTS, results_json, running_server
 
 from capeval.cli import main
 
-EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples"
 
 
 def admin(url, *args):
