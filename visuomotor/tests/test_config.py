@@ -78,8 +78,8 @@ def test_the_choices_are_the_registries_names():
 
     from visuomotor import config
     from visuomotor.algorithms import GPS_LEARNERS
+    from visuomotor.algorithms.controller_search import METHODS as CONTROLLER_METHODS
     from visuomotor.algorithms.network_search import METHODS as NETWORK_METHODS
-    from visuomotor.algorithms.policy_search import METHODS as CONTROLLER_METHODS
     from visuomotor.gps.observations import NETWORKS
     from visuomotor.policy.networks import ACTIVATIONS
     from visuomotor.policy.vision import HEADS

@@ -4,11 +4,11 @@ dual gradient descent), and the prior methods of the paper's comparison (CEM, RW
 PILCO; CEM and RWR on networks too); iLQG with the true model beside them."""
 
 from visuomotor.algorithms.base import Learner, TrainingState
+from visuomotor.algorithms.controller_search import ControllerSearch
 from visuomotor.algorithms.gps import BADMMGPS, MDGPS, DualGradientGPS, GuidedPolicySearch
 from visuomotor.algorithms.ilqg import ILQGResult, ilqg
-from visuomotor.algorithms.network_search import NetworkPolicySearch
+from visuomotor.algorithms.network_search import NetworkSearch
 from visuomotor.algorithms.pilco import PILCO
-from visuomotor.algorithms.policy_search import PolicySearch
 from visuomotor.algorithms.trajectory_only import TrajectoryOptimization
 
 __all__ = [
@@ -16,12 +16,12 @@ __all__ = [
     "GPS_LEARNERS",
     "MDGPS",
     "PILCO",
+    "ControllerSearch",
     "DualGradientGPS",
     "GuidedPolicySearch",
     "ILQGResult",
     "Learner",
-    "NetworkPolicySearch",
-    "PolicySearch",
+    "NetworkSearch",
     "TrainingState",
     "TrajectoryOptimization",
     "ilqg",
@@ -42,8 +42,8 @@ def make_algorithm(config, task) -> Learner:
                              f"{config.gps.method!r}: a run is one or the other. Fix: drop "
                              "one of them.")
         if config.baseline.policy == "network":
-            return NetworkPolicySearch(config, task)
+            return NetworkSearch(config, task)
         if config.baseline.method == "pilco":
             return PILCO(config, task)
-        return PolicySearch(config, task)
+        return ControllerSearch(config, task)
     return GPS_LEARNERS[config.gps.method](config, task)

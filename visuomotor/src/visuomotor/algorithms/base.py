@@ -11,7 +11,7 @@ comparison differ only in what they do with the samples:
 - `TrajectoryOptimization` (`trajectory_only`): LQR under a KL bound, controllers only;
 - `gps.BADMMGPS`, `gps.MDGPS`, `gps.DualGradientGPS`: guided policy search, controllers
   and a network;
-- `PolicySearch`, `PILCO`, `NetworkPolicySearch`: the prior methods.
+- `ControllerSearch`, `PILCO`, `NetworkSearch`: the prior methods.
 
 `train.train` drives any of them; `algorithms.make_algorithm` picks one from the config.
 """

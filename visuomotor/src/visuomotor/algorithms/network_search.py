@@ -56,7 +56,7 @@ class NetworkSearchState(TrainingState):
     param_std: np.ndarray | None = None
 
 
-class NetworkPolicySearch(Learner):
+class NetworkSearch(Learner):
     """CEM or RWR (`[baseline] method`) on the `[gps]` full-state network."""
 
     STAGES = ("sampling", "weights", "fit", "evaluation")

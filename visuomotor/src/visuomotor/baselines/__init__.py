@@ -5,7 +5,7 @@ linear-Gaussian controllers are each a weighting rule and a weighted regression
 (`weights.py`, `weighted_fit.py`), and the libraries that ship them (evosax, for
 instance) search one flat parameter vector per episode, not one Gaussian per time step
 refitted from the states visited. The learners that use these pieces are in
-`visuomotor.algorithms.policy_search`.
+`visuomotor.algorithms.controller_search`.
 """
 
 from visuomotor.baselines.weighted_fit import fit_controller

@@ -35,7 +35,7 @@ from visuomotor.sampling import SampleBatch
 METHODS = {"cem": "CEM", "rwr": "RWR", "reps": "REPS", "reps_pseudo": "REPS (pseudo-samples)"}
 
 
-class PolicySearch(Learner):
+class ControllerSearch(Learner):
     """CEM, RWR or REPS (`[baseline] method`) on linear-Gaussian controllers."""
 
     STAGES = ("sampling", "pseudo_samples", "weights", "fit")
