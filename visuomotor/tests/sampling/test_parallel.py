@@ -28,34 +28,9 @@ def test_zero_workers_is_refused(task):
         RaySampler(task, workers=0)
 
 
-@pytest.mark.slow
-def test_training_with_ray_workers_matches_serial_training(tmp_path):
-    """Two iterations of `visuomotor train` on peg2d, serial and on 2 Ray workers: the
-    same metrics (distances, costs, KL, eta) to the last bit, and the run can resume
-    with another number of workers."""
-    from visuomotor.config import from_dict
-    from visuomotor.train import train
-
-    base = {"name": "serial", "task": "peg2d", "task_options": {"short": 30},
-            "algorithm": {"iterations": 2, "samples_per_condition": 3}}
-    serial = train(from_dict(base), tmp_path, progress=False, video=False).metrics()
-    parallel_config = from_dict({**base, "name": "ray", "sampling": {"workers": 2}})
-    parallel = train(parallel_config, tmp_path, progress=False, video=False).metrics()
-    for a, b in zip(serial, parallel, strict=True):
-        for key in ("distance", "cost", "kl", "eta", "step_mult"):
-            assert a[key] == b[key], key
-    resumed = train(parallel_config.replace(
-        sampling=parallel_config.sampling.__class__(workers=0),
-        algorithm=parallel_config.algorithm.__class__(
-            **{**vars(parallel_config.algorithm), "iterations": 3})),
-        tmp_path, resume=True, progress=False, video=False)
-    assert len(resumed.metrics()) == 3
-
-
-@pytest.mark.slow
-def test_ray_actors_on_an_existing_cluster_sample_as_serial_sampling_bit_for_bit(task):
-    """A Ray head started beforehand (as on a cluster), reached by its address: on each
-    condition its actors' samples equal serial sampling's to the last bit."""
+@pytest.fixture
+def ray_cluster():
+    """A Ray head started beforehand (as on a cluster): its address."""
     import os
     import shutil
     import socket
@@ -65,7 +40,6 @@ def test_ray_actors_on_an_existing_cluster_sample_as_serial_sampling_bit_for_bit
 
     # Ray's sockets live under its temp dir: a pytest tmp_path is too long for them.
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
-
     ray_cli = shutil.which("ray") or os.path.join(os.path.dirname(sys.executable), "ray")
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -76,17 +50,46 @@ def test_ray_actors_on_an_existing_cluster_sample_as_serial_sampling_bit_for_bit
                     "--disable-usage-stats", f"--temp-dir={temp}"],
                    check=True, capture_output=True, env=env, timeout=120)
     try:
-        controller = _controller(task)
-        key = jax.random.PRNGKey(3)
-        serial = SerialSampler(envs.make_agent(task))
-        with RaySampler(task, workers=2, address=f"127.0.0.1:{port}") as sampler:
-            for condition in (0, 1):
-                expected = serial.sample(condition, controller, 5, key)
-                got = sampler.sample(condition, controller, 5, key)
-                for field in ("x", "u", "ee", "ee_jac"):
-                    np.testing.assert_array_equal(getattr(got, field),
-                                                  getattr(expected, field))
-                assert not np.array_equal(got.x[0], got.x[1])  # noise differs per rollout
+        yield f"127.0.0.1:{port}"
     finally:
         subprocess.run([ray_cli, "stop", "--force"], capture_output=True, env=env, timeout=120)
         shutil.rmtree(temp, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_ray_actors_on_a_cluster_sample_and_train_as_serial_sampling_bit_for_bit(
+        task, ray_cluster, tmp_path):
+    """On a Ray cluster reached by its address: on each condition the actors' samples
+    equal serial sampling's to the last bit; two iterations of `visuomotor train` on 2
+    actors give the same metrics (distances, costs, KL, eta) as serial training, and the
+    run resumes with another number of workers. (One cluster for both: each Ray start
+    costs half a minute of the suite.)"""
+    from visuomotor.config import from_dict
+    from visuomotor.train import train
+
+    controller = _controller(task)
+    key = jax.random.PRNGKey(3)
+    serial_sampler = SerialSampler(envs.make_agent(task))
+    with RaySampler(task, workers=2, address=ray_cluster) as sampler:
+        for condition in (0, 1):
+            expected = serial_sampler.sample(condition, controller, 5, key)
+            got = sampler.sample(condition, controller, 5, key)
+            for field in ("x", "u", "ee", "ee_jac"):
+                np.testing.assert_array_equal(getattr(got, field), getattr(expected, field))
+            assert not np.array_equal(got.x[0], got.x[1])  # the noise differs per rollout
+
+    base = {"name": "serial", "task": "peg2d", "task_options": {"short": 30},
+            "algorithm": {"iterations": 2, "samples_per_condition": 3}}
+    serial = train(from_dict(base), tmp_path, progress=False, video=False).metrics()
+    parallel_config = from_dict({**base, "name": "ray", "sampling": {
+        "workers": 2, "ray_address": ray_cluster}})
+    parallel = train(parallel_config, tmp_path, progress=False, video=False).metrics()
+    for a, b in zip(serial, parallel, strict=True):
+        for name in ("distance", "cost", "kl", "eta", "step_mult"):
+            assert a[name] == b[name], name
+    resumed = train(parallel_config.replace(
+        sampling=parallel_config.sampling.__class__(workers=0),
+        algorithm=parallel_config.algorithm.__class__(
+            **{**vars(parallel_config.algorithm), "iterations": 3})),
+        tmp_path, resume=True, progress=False, video=False)
+    assert len(resumed.metrics()) == 3
