@@ -83,25 +83,19 @@ class ConditionFit:
     initial: InitialState
 
 
-def stage_timer(timings: dict[str, float]):
-    """`timed(stage, fn, *args)`: fn(*args), its results waited for, its wall time added
-    to timings[stage]."""
-    def timed(stage, fn, *args):
-        t = time.perf_counter()
-        out = jax.block_until_ready(fn(*args))
-        timings[stage] += time.perf_counter() - t
-        return out
-
-    return timed
-
-
 class IterationClock:
     """An iteration's start and the wall time of each stage (`timed` adds to them)."""
 
     def __init__(self, stages: tuple[str, ...]) -> None:
         self.start = time.perf_counter()
         self.timings = dict.fromkeys(stages, 0.0)
-        self.timed = stage_timer(self.timings)
+
+    def timed(self, stage: str, fn, *args):
+        """fn(*args), its results waited for, its wall time added to timings[stage]."""
+        t = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        self.timings[stage] += time.perf_counter() - t
+        return out
 
 
 def make_sampler(s: SamplingConfig, task: Task, agent):

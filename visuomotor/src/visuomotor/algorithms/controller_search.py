@@ -46,15 +46,13 @@ class ControllerSearch(Learner):
         self.method = method
 
     def iterate(self, state: TrainingState) -> dict[str, Any]:
-        cfg = self.config.algorithm
         clock = self.start_iteration()
         timed = clock.timed
         record: dict[str, list[float]] = {k: [] for k in
                                           ("distance", "cost", "kl", "eta", "step_mult")}
         state.key, *keys = jax.random.split(state.key, 2 * self.task.num_conditions + 1)
         for c, cs in enumerate(state.conditions):
-            batch = timed("sampling", self.sampler.sample, c, cs.controller,
-                          cfg.samples_per_condition, keys[2 * c], cfg.noise_sigma)
+            batch = self.sample(c, cs.controller, keys[2 * c], timed)
             x, u, costs = self._weighted_set(c, cs, batch, keys[2 * c + 1], timed)
             w, eta = timed("weights", self._weights, costs)
             cs.controller = timed("fit", fit_controller, x, u, w, cs.controller,

@@ -108,10 +108,8 @@ class NetworkSearch(Learner):
 
     def _imitate_controllers(self, state, key, timed) -> list[SampleBatch]:
         """Iteration 0: the network fitted to the initial controllers' samples."""
-        cfg = self.config.algorithm
         keys = jax.random.split(key, self.task.num_conditions)
-        batches = [timed("sampling", self.sampler.sample, c, cs.controller,
-                         cfg.samples_per_condition, keys[c], cfg.noise_sigma)
+        batches = [self.sample(c, cs.controller, keys[c], timed)
                    for c, cs in enumerate(state.conditions)]
         states = [batch.x for batch in batches]  # the full-state network sees x itself
         pairs = gps.controller_pairs([cs.controller for cs in state.conditions], states,

@@ -57,7 +57,6 @@ class PILCO(Learner):
         return np.array([i for i in range(dX + dU) if i not in excluded])
 
     def iterate(self, state: PILCOState) -> dict[str, Any]:
-        cfg = self.config.algorithm
         clock = self.start_iteration()
         timed = clock.timed
         record: dict[str, list[float]] = {k: [] for k in (
@@ -66,8 +65,7 @@ class PILCO(Learner):
         state.key, gp_key, *keys = jax.random.split(state.key, self.task.num_conditions + 2)
         batches = []
         for c, cs in enumerate(state.conditions):
-            batch = timed("sampling", self.sampler.sample, c, cs.controller,
-                          cfg.samples_per_condition, keys[c], cfg.noise_sigma)
+            batch = self.sample(c, cs.controller, keys[c], timed)
             batches.append(batch)
             state.rollouts.append((batch.x, batch.u))
             record["distance"].append(self.final_distance(c, batch))
@@ -84,7 +82,7 @@ class PILCO(Learner):
             for key, value in (("kl", float("nan")), ("eta", float("nan")), ("step_mult", 1.0)):
                 record[key].append(value)
         return self.finish_iteration(state, clock,
-                                      record | {"gp_points": int(gp.inputs.shape[0])})
+                                     record | {"gp_points": int(gp.inputs.shape[0])})
 
     def _fit_gp(self, state: PILCOState, key):
         """GP on (at most gp_points) transitions of all rollouts so far."""
