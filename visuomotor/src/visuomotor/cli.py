@@ -381,8 +381,10 @@ def _pipeline(args: argparse.Namespace) -> int:
         flags = {"images": args.pose_images, "steps": args.pose_steps}
         pose = dataclasses.replace(phases[-1].pose,
                                    **{k: v for k, v in flags.items() if v is not None})
-        if pose.images < 10 or pose.steps < 1:
-            raise ConfigError("--pose-images must be at least 10 and --pose-steps at least 1")
+        problems = pose.problems(
+            name=lambda key: f"--pose-{key}" if key in flags else f"pose.{key}")
+        if problems:
+            raise ConfigError("; ".join(problems))
         pipeline = Pipeline(phases, args.out or Path("runs") / f"{phases[-1].name}_pipeline",
                             pose)
     except (ConfigError, ValueError) as error:

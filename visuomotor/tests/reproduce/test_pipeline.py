@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -175,3 +176,14 @@ def test_the_pipeline_runs_every_phase_and_reports_every_method(tmp_path):
     run_pipeline(pipeline, progress=False, log=lambda message: None)
     assert stamps == {p: (tmp_path / p / "checkpoint.pkl").stat().st_mtime_ns
                       for p in configs}
+
+
+def test_the_pipeline_command_refuses_too_few_pose_images(tmp_path, capsys):
+    from visuomotor.cli import main
+
+    experiments = Path(__file__).resolve().parents[2] / "experiments"
+    phases = [str(experiments / f"cube_{p}.toml") for p in ("controllers", "full_state",
+                                                           "end_to_end")]
+    assert main(["pipeline", *phases, "--pose-images", "5", "--out", str(tmp_path)]) == 2
+    assert "--pose-images must be at least 10" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # refused before anything ran
