@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
+from visuomotor.policy.conv import conv2d
 from visuomotor.policy.networks import MLP
 
 HEADS = ("spatial_softmax", "softmax_fc", "fc", "maxpool_fc")
@@ -108,8 +109,9 @@ class VisionTrunk(nnx.Module):
     def feature_maps(self, images: jax.Array) -> jax.Array:
         """The last convolution's ReLU maps (B, side, side, filters[-1])."""
         x = jnp.asarray(images, jnp.float32) / 255.0
-        for conv in self.convs:
-            x = jax.nn.relu(conv(x))
+        for conv, stride in zip(self.convs, (2, 1, 1), strict=True):
+            # nnx.Conv holds the parameters; conv2d computes (its gradient is fast on CPU).
+            x = jax.nn.relu(conv2d(x, conv.kernel.get_value(), stride) + conv.bias.get_value())
         return x
 
     def feature_points(self, images: jax.Array) -> jax.Array:
