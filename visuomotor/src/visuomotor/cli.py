@@ -134,6 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
     pose.add_argument("--scene-images", type=int,
                       help="held-out images in each distractor scene of the task's test "
                       "conditions, never trained on (default: 100; 0: none)")
+    pose.add_argument("--randomise", action=argparse.BooleanOptionalAction,
+                      help="each training image in its own randomised scene (colours but "
+                      "the target's, materials, lights, clutter kept 10 cm away); "
+                      "--no-randomise: the plain scene (default: randomise)")
     pose.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     pose.add_argument("--output", "-o", type=Path,
                       help="folder to write (default: runs/pose_<task>)")
@@ -319,7 +323,8 @@ def _pretrain_pose(args: argparse.Namespace) -> int:
     from visuomotor.reproduce.pose import PoseExperiment, run_pose_experiment
 
     heads = None if args.heads == "all" else tuple(h.strip() for h in args.heads.split(","))
-    given = {"images": args.images, "steps": args.steps, "scene_images": args.scene_images}
+    given = {"images": args.images, "steps": args.steps, "scene_images": args.scene_images,
+             "randomise": args.randomise}
     experiment = PoseExperiment(task=args.task, heads=heads, image_size=args.image_size,
                                 seed=args.seed,
                                 out=args.output or Path("runs") / f"pose_{args.task}",

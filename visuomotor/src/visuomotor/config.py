@@ -204,11 +204,15 @@ class SamplingConfig:
 class PoseConfig:
     """Pose pretraining of the vision layers (the pipeline's phase 1, for this
     experiment's head and image size): images rendered (a fifth held out), Adam steps,
-    and held-out images of each distractor scene (scored, never trained on)."""
+    held-out images of each distractor scene (scored, never trained on), and whether
+    the images are in randomised scenes."""
 
     images: int = 1000
     steps: int = 2000
     scene_images: int = 100
+    #: Each training image in its own randomised scene (domain randomisation; the
+    #: paper's pretraining images were of a real scene, with its variety).
+    randomise: bool = True
 
     def problems(self, name=lambda key: f"pose.{key}") -> list[str]:
         """What is out of range, each with its fix (empty: good to run); `name` spells

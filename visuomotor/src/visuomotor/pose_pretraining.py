@@ -8,7 +8,10 @@ The target's points are the task's target end-effector points (where the held ob
 points go: for the cube, the hole's bottom, and above it the block's top and corner), so
 the pretrained layers learn features that locate what the controllers aim at. The arm is
 put in a random configuration around its start in every image, so the network has to
-ignore it.
+ignore it. With `randomise` (the default) every image is also in its own randomised scene
+(`visuomotor.envs.scenes`: colours of everything but the target, materials, lights,
+clutter kept 10 cm from the target): the variety of the paper's real pretraining images,
+where nothing but the target says where the target is (domain randomisation).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import optax
 from flax import nnx
 
 from visuomotor.envs import Condition, Task, make_agent
+from visuomotor.envs.scenes import random_scene
 from visuomotor.policy.flat_state import fill, flat_arrays
 from visuomotor.policy.vision import PoseRegressor
 
@@ -53,26 +57,35 @@ class PoseData:
 
 
 def random_target_conditions(task: Task, n: int, seed: int = 0,
-                             arm_noise: float = 0.15, scene: str = "plain") -> list[Condition]:
+                             arm_noise: float = 0.15, scene: str = "plain",
+                             randomise: bool = False) -> list[Condition]:
     """`n` conditions with the target uniform over the box its training positions span
     and the arm at its start plus uniform noise of +-`arm_noise` rad per joint, in
-    `scene` (`visuomotor.envs.scenes`)."""
+    `scene` (`visuomotor.envs.scenes`), or with `randomise` each in its own randomised
+    scene."""
     rng = np.random.default_rng(seed)
     holes = np.array([c.hole_pos for c in task.conditions])
     low, high = holes.min(axis=0), holes.max(axis=0)
     start = np.asarray(task.conditions[0].init_qpos)
-    return [dataclasses.replace(task.conditions[0], hole_pos=tuple(rng.uniform(low, high)),
-                                init_qpos=tuple(start + rng.uniform(-arm_noise, arm_noise,
-                                                                    start.shape)),
-                                scene=scene)
-            for _ in range(n)]
+    conditions = []
+    for _ in range(n):
+        hole = tuple(rng.uniform(low, high))
+        qpos = tuple(start + rng.uniform(-arm_noise, arm_noise, start.shape))
+        # Drawn even when unused, so that poses do not depend on `randomise`.
+        scene_seed = int(rng.integers(2**31))
+        conditions.append(dataclasses.replace(
+            task.conditions[0], hole_pos=hole, init_qpos=qpos,
+            scene=random_scene(scene_seed) if randomise else scene))
+    return conditions
 
 
 def collect(task: Task, n: int, image_size: int, seed: int = 0, arm_noise: float = 0.15,
-            progress: Callable[[int], None] | None = None, scene: str = "plain") -> PoseData:
+            progress: Callable[[int], None] | None = None, scene: str = "plain",
+            randomise: bool = False) -> PoseData:
     """`n` rendered images of random target poses (`random_target_conditions`, in
-    `scene`) and the target's points in each; `progress(i)` after each image."""
-    conditions = random_target_conditions(task, n, seed, arm_noise, scene)
+    `scene` or randomised scenes) and the target's points in each; `progress(i)` after
+    each image."""
+    conditions = random_target_conditions(task, n, seed, arm_noise, scene, randomise)
     sampler = task.replace(conditions=tuple(conditions), test_conditions=())
     agent = make_agent(sampler, image_size=(image_size, image_size))
     images = np.empty((n, image_size, image_size, 3), np.uint8)

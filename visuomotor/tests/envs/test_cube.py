@@ -17,7 +17,7 @@ from scipy.optimize import least_squares
 from visuomotor import envs
 from visuomotor.costs import task_cost
 from visuomotor.envs import rollout
-from visuomotor.envs.scenes import SCENES
+from visuomotor.envs.scenes import CLEARANCE, SCENES, SceneSetter, random_scene
 
 SIZE = (48, 48)
 
@@ -49,7 +49,7 @@ def test_sizes_and_the_nine_training_positions_over_16_by_10_cm(task):
     assert all(np.linalg.norm(holes - h, axis=1).min() > 0.02 for h in new_holes)
     assert np.all((new_holes >= holes.min(axis=0)) & (new_holes <= holes.max(axis=0)))
     scenes = [c.scene for c in task.test_conditions if c.scene != "plain"]
-    assert sorted(set(scenes)) == sorted(set(SCENES) - {"plain"}) and len(scenes) == 9
+    assert sorted(set(scenes)) == sorted(set(SCENES) - {"plain"}) and len(scenes) == 12
     for c in task.test_conditions:
         if c.scene != "plain":
             assert c.hole_pos in {tuple(h) for h in holes}  # distractors at training spots
@@ -144,7 +144,66 @@ def test_an_unknown_scene_is_refused(task):
     bad = task.replace(conditions=(task.conditions[0].__class__(
         init_qpos=task.conditions[0].init_qpos, scene="foggy"),))
     agent = envs.make_agent(bad)
-    with pytest.raises(ValueError, match="scene 'foggy': choose one of plain, clutter"):
+    with pytest.raises(ValueError, match="scene 'foggy': choose one of plain, distractors"):
         agent.reset(0)
     agent.close()
     assert mujoco.mj_name2id(agent.model, mujoco.mjtObj.mjOBJ_GEOM, "clutter_mug") >= 0
+
+
+def _setter_at(task, hole_pos):
+    """A scene setter on a fresh model with the cube at `hole_pos`."""
+    model = envs.make_agent(task).model
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, task.hole_body)
+    model.body_pos[body] = hole_pos
+    return model, SceneSetter(model, body), model.geom_bodyid == body
+
+
+def test_the_papers_distractors_keep_clutter_10_cm_from_the_cube_and_its_colour(task):
+    """Section 6.2's test: clutter visually apart from the target, the target unchanged;
+    our "clutter" scene, the harder one, comes closer."""
+    closest_clutter, closest_distractor = np.inf, np.inf
+    for cond in task.test_conditions:
+        model, setter, cube = _setter_at(task, cond.hole_pos)
+        nominal = model.geom_rgba[cube].copy()
+        setter.apply("distractors")
+        gaps = setter.clutter_gaps()
+        assert len(gaps) == 4 and min(gaps.values()) >= CLEARANCE, gaps
+        np.testing.assert_array_equal(model.geom_rgba[cube], nominal)
+        closest_distractor = min(closest_distractor, *gaps.values())
+        setter.apply("clutter")
+        closest_clutter = min(closest_clutter, *setter.clutter_gaps().values())
+    assert closest_clutter < closest_distractor - 0.05
+
+
+def test_randomised_scenes_vary_all_but_the_cube_and_keep_clutter_away(task, agents):
+    rng = np.random.default_rng(1)
+    low = np.min([c.hole_pos for c in task.conditions], axis=0)
+    high = np.max([c.hole_pos for c in task.conditions], axis=0)
+    shown = 0
+    for seed in range(40):
+        model, setter, cube = _setter_at(task, rng.uniform(low, high))
+        nominal = model.geom_rgba.copy()
+        setter.apply(random_scene(seed))
+        gaps = setter.clutter_gaps()
+        shown += len(gaps)
+        assert all(gap >= CLEARANCE for gap in gaps.values()), (seed, gaps)
+        np.testing.assert_array_equal(model.geom_rgba[cube], nominal[cube])
+        assert np.abs(model.geom_rgba[~cube, :3] - nominal[~cube, :3]).max() > 0.1
+    assert 40 < shown < 120  # each of the 4 objects shown about half the time
+    # Deterministic per seed, different across seeds, and never the physics.
+    scenes = [random_scene(3), random_scene(3), random_scene(4)]
+    split = task.replace(conditions=tuple(
+        task.conditions[0].__class__(init_qpos=task.conditions[0].init_qpos,
+                                     hole_pos=task.conditions[0].hole_pos, scene=s)
+        for s in scenes), test_conditions=())
+    agent = envs.make_agent(split, image_size=SIZE)
+    torques = np.random.default_rng(0).normal(size=(4, task.dU))
+    runs = [rollout(agent, lambda t, o: torques[t], c, horizon=4) for c in range(3)]
+    agent.close()
+    np.testing.assert_array_equal(runs[0].images, runs[1].images)
+    assert np.abs(runs[0].images[0].astype(int) - runs[2].images[0].astype(int)).mean() > 2
+    plain = rollout(agents[0], lambda t, o: torques[t], 0, horizon=4)
+    for r in runs:
+        np.testing.assert_array_equal(r.X, plain.X)
+    with pytest.raises(ValueError, match="random:<integer seed>"):
+        setter.apply("random:x")

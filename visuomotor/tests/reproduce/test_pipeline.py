@@ -58,6 +58,23 @@ def test_the_full_state_network_sees_the_block_relative_to_the_hole():
         policy_inputs(_config("fs", network="full_state").gps, envs.make("swimmer"))
 
 
+def test_the_visuomotor_network_sees_the_papers_configuration_never_the_target():
+    """Section 5.1: joint angles, the end effector's 3 points and the velocities of both
+    (32-D on the 7-DoF arm), then the image; the points are the arm's, not relative to
+    the cube, so two cube positions give the same configuration."""
+    task = envs.make("arm7_cube", **SHORT)
+    inputs = policy_inputs(_config("e2e", network="visuomotor", image_size=SIZE).gps, task)
+    assert inputs.config_dim == 32 == task.dX and not inputs.needs_target
+    agent = envs.make_agent(task, image_size=(SIZE, SIZE))
+    near, far = agent.reset(0), agent.reset(8)
+    agent.close()
+    o_near, o_far = inputs.of_observation(near), inputs.of_observation(far)
+    np.testing.assert_allclose(o_near[:32], near.x.astype(np.float32))
+    np.testing.assert_allclose(o_near[14:23], near.ee[:9].astype(np.float32))  # the points
+    np.testing.assert_array_equal(o_near[:32], o_far[:32])
+    assert not np.array_equal(o_near[32:], o_far[32:])  # only the image tells them apart
+
+
 @pytest.mark.slow
 def test_a_phase_starts_from_another_runs_controllers(tmp_path):
     first = train(_config("first"), tmp_path, progress=False, video=False)
@@ -116,7 +133,8 @@ def test_frozen_vision_trains_the_fully_connected_layers_alone():
 
 def test_held_out_conditions_are_grouped_by_what_changed():
     groups = condition_groups(envs.make("arm7_cube"))
-    assert groups == ["new"] * 4 + ["clutter"] * 3 + ["colours"] * 3 + ["lighting"] * 3
+    assert groups == (["new"] * 4 + ["distractors"] * 3 + ["clutter"] * 3 + ["colours"] * 3
+                      + ["lighting"] * 3)
 
 
 def test_pipelines_that_cannot_run_are_refused(tmp_path):

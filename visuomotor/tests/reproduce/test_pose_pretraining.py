@@ -74,12 +74,42 @@ def test_the_command_writes_results_plot_and_parameters(tmp_path, capsys):
         assert (out / f"pose_{head}.npz").stat().st_size > 1000
         assert results["heads"][head]["test_cm_mean"] > 0
         # and on held-out images of every distractor scene of the cube's test conditions
+        # (and plain ones: the training images are randomised)
         scenes = results["heads"][head]["scenes_cm"]
-        assert list(scenes) == ["clutter", "colours", "lighting"]
+        assert list(scenes) == ["plain", "distractors", "clutter", "colours", "lighting"]
         assert all(v > 0 for v in scenes.values())
+    assert results["randomise"] is True
     assert (out / "pose_errors.png").stat().st_size > 1000
     assert (out / "feature_points.png").stat().st_size > 500
     assert "spatial_softmax" in capsys.readouterr().out
+    # The same command again keeps the heads already trained; other settings retrain.
+    npz = out / "pose_maxpool_fc.npz"
+    before = npz.stat().st_mtime_ns
+    assert main(["pretrain-pose", "arm7_cube", "--images", "20", "--image-size", "26",
+                 "--steps", "3", "--heads", "spatial_softmax,maxpool_fc", "-o", str(out),
+                 "--scene-images", "3", "--quiet"]) == 0
+    assert "maxpool_fc       kept" in capsys.readouterr().out
+    assert npz.stat().st_mtime_ns == before
+    assert json.loads((out / "results.json").read_text()) == results
+    assert main(["pretrain-pose", "arm7_cube", "--images", "20", "--image-size", "26",
+                 "--steps", "3", "--heads", "maxpool_fc", "-o", str(out), "--no-randomise",
+                 "--scene-images", "0", "--quiet"]) == 0
+    assert "kept" not in capsys.readouterr().out
+    assert json.loads((out / "results.json").read_text())["randomise"] is False
+
+
+def test_randomised_images_vary_the_scene_not_the_poses(task):
+    plain = pp.collect(task, 4, SIZE, seed=2)
+    randomised = pp.collect(task, 4, SIZE, seed=2, randomise=True)
+    np.testing.assert_array_equal(plain.poses, randomised.poses)
+    scenes = [c.scene for c in pp.random_target_conditions(task, 4, seed=2, randomise=True)]
+    assert len(set(scenes)) == 4 and all(s.startswith("random:") for s in scenes)
+    assert np.abs(plain.images.astype(int) - randomised.images).mean(axis=(1, 2, 3)).min() > 5
+
+
+def test_the_spatial_softmax_temperature_is_learned(data):
+    model = pp.train(data, "spatial_softmax", pp.PoseTrainingSettings(steps=20))
+    assert float(model.regressor.trunk.softmax.log_temperature.get_value()) != 0.0
 
 
 def test_scene_images_show_the_distractors_at_the_same_poses(task):

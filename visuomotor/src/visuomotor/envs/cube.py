@@ -33,8 +33,9 @@ def arm7_cube() -> Task:
     train = _cube_positions((-1.0, 0.0, 1.0), (-1.0, 0.0, 1.0))
     new = _cube_positions((-0.5, 0.5), (-0.5, 0.5))
     distractor_positions = (train[0], train[4], train[8])  # two corners and the centre
-    tests = [cond(p) for p in new] + [cond(p, scene) for scene in ("clutter", "colours",
-                                                                     "lighting")
+    # "distractors" is the paper's test (Section 6.2); the other three are harder.
+    scenes = ("distractors", "clutter", "colours", "lighting")
+    tests = [cond(p) for p in new] + [cond(p, scene) for scene in scenes
                                       for p in distractor_positions]
     return arm7_task(
         name="arm7_cube",
@@ -53,6 +54,7 @@ def arm7_cube() -> Task:
             " the 6 cm hole of a cube placed over a 16 x 10 cm region; x = [qpos 7, qvel 7,"
             " 3 block points 9, their velocities 9] (32-D), dU 7, T 100 at 20 Hz; 9"
             " training positions (3 x 3 grid), tests: 4 new positions and 3 training"
-            " positions in each distractor scene (clutter, colours, lighting)."
+            " positions in each distractor scene (the paper's distractors; clutter,"
+            " colours, lighting)."
         ),
     )

@@ -8,9 +8,11 @@ and the dynamics see.
   controllers know it implicitly: one per target). The target is the condition's true
   one in training; the pose-prediction baseline passes a pose estimator's guess.
 - Visuomotor (Section 5): o = [robot configuration; camera image], the configuration
-  being the joint angles and velocities (x[:2 nq]) and the image the agent's rendering,
-  flattened (`visuomotor.policy.vision.visual_observation`). The target (cube, hole) is
-  in neither.
+  being the paper's: the joint angles, the end effector's points and the velocities of
+  both (x itself on the 7-DoF arm tasks, whose state holds the points; x[:2 nq] on tasks
+  without them), and the image the agent's rendering, flattened
+  (`visuomotor.policy.vision.visual_observation`). The target (cube, hole) is in
+  neither: the points are world positions of the arm's, not relative to the target.
 
 The network is trained on, and linearised at, o of the samples, so a `SampleBatch` of a
 visuomotor run carries its images.
@@ -98,7 +100,11 @@ def _full_state(gps, task) -> PolicyInputs:
 
 
 def _visuomotor(gps, task) -> PolicyInputs:
-    return PolicyInputs(config_dim=2 * task.nq, image_size=gps.image_size)
+    # The paper's configuration (Section 5.1): joint angles and velocities, and where
+    # the task's state has them, the end effector's points and their velocities (32-D
+    # on the 7-DoF arm; the points are absolute, so they say nothing of the target).
+    config_dim = task.dX if task.ee_in_state else 2 * task.nq
+    return PolicyInputs(config_dim=config_dim, image_size=gps.image_size)
 
 
 #: What each `[gps] network` sees, by name (`config.NetworkKind` lists the same names).

@@ -53,7 +53,7 @@ class SpatialSoftmax(nnx.Module):
     `probabilities(maps)` (B, H, W, C) -> (B, H, W, C), each channel summing to one;
     `__call__(maps)` -> (B, 2C) feature points [x_1, y_1, x_2, y_2, ...] in [-1, 1].
     The softmax is of maps / temperature; the temperature is learned if asked (as a
-    log, so that it stays positive)."""
+    log, so that it stays positive); the trunks learn it, as the paper (Section 5.1)."""
 
     def __init__(self, *, temperature: float = 1.0, learn_temperature: bool = False) -> None:
         if temperature <= 0:
@@ -83,7 +83,7 @@ class VisionTrunk(nnx.Module):
     """Image (B, H, W, 3) in 0..255 -> features (B, 2 * filters[-1])."""
 
     def __init__(self, image_size: int, *, head: str = "spatial_softmax",
-                 filters: Sequence[int] = (64, 32, 32), learn_temperature: bool = False,
+                 filters: Sequence[int] = (64, 32, 32), learn_temperature: bool = True,
                  rngs: nnx.Rngs) -> None:
         if head not in HEADS:
             raise ValueError(f"head {head!r}: choose one of {', '.join(HEADS)}")
@@ -158,7 +158,7 @@ class VisuomotorNetwork(nnx.Module):
 
     def __init__(self, image_size: int, config_dim: int, action_dim: int, *,
                  head: str = "spatial_softmax", filters: Sequence[int] = (64, 32, 32),
-                 hidden: Sequence[int] = (40, 40), learn_temperature: bool = False,
+                 hidden: Sequence[int] = (40, 40), learn_temperature: bool = True,
                  rngs: nnx.Rngs) -> None:
         self.trunk = VisionTrunk(image_size, head=head, filters=filters,
                                  learn_temperature=learn_temperature, rngs=rngs)
@@ -179,8 +179,10 @@ class PoseRegressor(nnx.Module):
     images -> the target's 3-D points)."""
 
     def __init__(self, image_size: int, pose_dim: int, *, head: str = "spatial_softmax",
-                 filters: Sequence[int] = (64, 32, 32), rngs: nnx.Rngs) -> None:
-        self.trunk = VisionTrunk(image_size, head=head, filters=filters, rngs=rngs)
+                 filters: Sequence[int] = (64, 32, 32), learn_temperature: bool = True,
+                 rngs: nnx.Rngs) -> None:
+        self.trunk = VisionTrunk(image_size, head=head, filters=filters,
+                                 learn_temperature=learn_temperature, rngs=rngs)
         self.readout = nnx.Linear(self.trunk.features, pose_dim, param_dtype=jnp.float32,
                                   dtype=jnp.float32, rngs=rngs)
 

@@ -149,7 +149,7 @@ def _pretrain_pose(pipeline: Pipeline, progress: bool) -> None:
         task=last.task, out=pipeline.pose_dir, heads=(last.gps.head,),
         images=pipeline.pose_settings.images, steps=pipeline.pose_settings.steps,
         image_size=last.gps.image_size, scene_images=pipeline.pose_settings.scene_images,
-        seed=last.seed), progress=progress)
+        randomise=pipeline.pose_settings.randomise, seed=last.seed), progress=progress)
 
 
 def evaluate_methods(pipeline: Pipeline) -> dict[str, list[NetworkResult]]:
@@ -266,7 +266,7 @@ def write_feature_point_figures(pipeline: Pipeline, task, times=(0, 0.25, 0.5, 0
                                 gif_frames: int = 40) -> None:
     """The end-to-end network's feature points on its own camera frames over a rollout
     (the paper's Figures 10 and 11): feature_points_rollout.png (rows: a training
-    position, a new one, a distractor scene; columns: times) and
+    position, a new one, the paper's distractor scene; columns: times) and
     feature_points_rollout.gif (the same rollouts side by side)."""
     config = pipeline.method_runs()["end_to_end"]
     policy = _final_policy(pipeline.out / config.name)
@@ -278,7 +278,7 @@ def write_feature_point_figures(pipeline: Pipeline, task, times=(0, 0.25, 0.5, 0
     picks = [(task, 0)]
     if task.test_conditions:
         groups = condition_groups(task)
-        for wanted in ("new", "clutter"):
+        for wanted in ("new", "distractors"):
             if wanted in groups:
                 picks.append((task.test_split(), groups.index(wanted)))
     rows, strips = [], []
