@@ -170,6 +170,11 @@ def build_parser() -> argparse.ArgumentParser:
                       "end-to-end config's pose.images, 1000 if it has no [pose])")
     pipe.add_argument("--pose-steps", type=int,
                       help="Adam steps of pose pretraining (default: its pose.steps, 2000)")
+    pipe.add_argument("--end-to-end-seeds", type=int, nargs="+", metavar="S",
+                      help="also run the end-to-end phase with these seeds, from the same "
+                      "controllers and pose model (rows end_to_end_seed<S>); runs of "
+                      "different seeds may go side by side, then run the command with all "
+                      "of them to write the report")
     pipe.add_argument("--quiet", action="store_true", help="no progress bars")
     pipe.set_defaults(run=_pipeline)
     comp = verbs.add_parser(
@@ -391,7 +396,7 @@ def _pipeline(args: argparse.Namespace) -> int:
         if problems:
             raise ConfigError("; ".join(problems))
         pipeline = Pipeline(phases, args.out or Path("runs") / f"{phases[-1].name}_pipeline",
-                            pose)
+                            pose, end_to_end_seeds=tuple(args.end_to_end_seeds or ()))
     except (ConfigError, ValueError) as error:
         print(f"visuomotor: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -172,15 +172,16 @@ def test_the_pipeline_runs_every_phase_and_reports_every_method(tmp_path):
     assert list(written["success"]) == list(METHODS)
     for method in METHODS:
         counts = {g: v["conditions"] for g, v in written["success"][method].items()}
-        assert counts == {"train": 9, "new": 4, "clutter": 3, "colours": 3, "lighting": 3}
-        assert len(written["conditions"][method]) == 22
+        assert counts == {"train": 9, "new": 4, "distractors": 3, "clutter": 3,
+                          "colours": 3, "lighting": 3}
+        assert len(written["conditions"][method]) == 25
     assert [r["trials"] for r in written["trials"]] == [18, 18, 36, 72]
     for name in ("results.md", "success.png", "learning_curves.png",
                  "feature_points_rollout.png", "feature_points_rollout.gif"):
         assert (tmp_path / name).stat().st_size > 0
     # The network trained on images, evaluated alone on every scene each iteration.
     for m in Run(tmp_path / "e2e").metrics():
-        assert len(m["policy_distance"]) == 9 and len(m["policy_test_distance"]) == 13
+        assert len(m["policy_distance"]) == 9 and len(m["policy_test_distance"]) == 16
         assert np.all(np.isfinite(m["policy_distance"] + m["policy_test_distance"]))
     # Pose features: the vision layers are the pretrained ones to the end; end to end
     # trained them in its second iteration.
@@ -194,6 +195,19 @@ def test_the_pipeline_runs_every_phase_and_reports_every_method(tmp_path):
     run_pipeline(pipeline, progress=False, log=lambda message: None)
     assert stamps == {p: (tmp_path / p / "checkpoint.pkl").stat().st_mtime_ns
                       for p in configs}
+
+
+def test_more_seeds_of_the_end_to_end_phase_start_where_seed_0_does(tmp_path):
+    phases = (_config("ctrl"), _config("fs", method="badmm", network="full_state"),
+              _config("e2e", method="badmm", network="visuomotor", image_size=SIZE))
+    pipeline = Pipeline(phases, tmp_path, end_to_end_seeds=(0, 1, 2))
+    configs = pipeline.configs()
+    assert list(configs) == ["ctrl", "fs", "e2e", "e2e_pose_features", "e2e-seed1",
+                             "e2e-seed2"]  # seed 0 is the phase itself
+    for name in ("e2e-seed1", "e2e-seed2"):
+        assert configs[name].seed == int(name[-1])
+        assert configs[name].replace(name="e2e", seed=0) == configs["e2e"]
+    assert list(pipeline.method_runs()) == [*METHODS, "end_to_end_seed1", "end_to_end_seed2"]
 
 
 def test_the_pipeline_command_refuses_too_few_pose_images(tmp_path, capsys):

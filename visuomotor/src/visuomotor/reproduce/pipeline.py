@@ -59,11 +59,13 @@ class Pipeline:
     end-to-end one (network = "visuomotor"). Each phase starts from the previous one's
     controllers (`initial_controller.from_run`, unless it names a run). Pose
     pretraining follows the end-to-end experiment's [pose] section unless `pose` is
-    given."""
+    given. `end_to_end_seeds`: more runs of the end-to-end phase, one per seed, from the
+    same controllers and pose model (how much of its result is the seed's)."""
 
     phases: tuple[ExperimentConfig, ...]
     out: Path
     pose: PoseConfig | None = None
+    end_to_end_seeds: tuple[int, ...] = ()
 
     def __post_init__(self):
         if len(self.phases) < 2 or self.phases[-1].gps.network != "visuomotor":
@@ -112,14 +114,23 @@ class Pipeline:
         last = wired[previous]
         frozen = last.replace(name=f"{last.name}_pose_features", gps=dataclasses.replace(
             last.gps, frozen_vision_iterations=last.algorithm.iterations))
-        return wired | {frozen.name: frozen}
+        seeds = {f"{last.name}-seed{s}": last.replace(name=f"{last.name}-seed{s}", seed=s)
+                 for s in self.end_to_end_seeds if s != last.seed}
+        return wired | {frozen.name: frozen} | seeds
 
     def method_runs(self) -> dict[str, ExperimentConfig]:
-        """The config of each method's network (pose prediction: the full-state one)."""
-        configs = list(self.configs().values())
-        full_state = [c for c in configs if c.gps.network == "full_state"][-1]
-        return {"end_to_end": configs[-2], "pose_features": configs[-1],
+        """The config of each method's network (pose prediction: the full-state one),
+        then the end-to-end phase's other seeds ("end_to_end_seed<S>")."""
+        configs = self.configs()
+        last = self.phases[-1]
+        full_state = [c for c in configs.values() if c.gps.network == "full_state"][-1]
+        runs = {"end_to_end": configs[last.name],
+                "pose_features": configs[f"{last.name}_pose_features"],
                 "pose_prediction": full_state}
+        for s in self.end_to_end_seeds:
+            if s != last.seed:
+                runs[f"end_to_end_seed{s}"] = configs[f"{last.name}-seed{s}"]
+        return runs
 
 
 def run_pipeline(pipeline: Pipeline, *, progress: bool = True,
@@ -215,7 +226,7 @@ def report(pipeline: Pipeline) -> dict[str, Any]:
     start = time.perf_counter()
     results = evaluate_methods(pipeline)
     task = envs.make(pipeline.phases[-1].task, **pipeline.phases[-1].task_options)
-    table = {m: success_by_group(results[m]) for m in METHODS}
+    table = {m: success_by_group(r) for m, r in results.items()}
     pose_results = pipeline.pose_dir / "results.json"
     pose = json.loads(pose_results.read_text()) if pose_results.exists() else None
     summary = {
