@@ -66,12 +66,14 @@ def test_a_uniform_map_points_at_the_image_centre_and_temperature_sharpens():
 
 
 def test_the_papers_network_has_about_92000_parameters_86000_in_the_convolutions():
-    net = VisuomotorNetwork(240, 14, 7, rngs=nnx.Rngs(0))  # 7 angles + 7 velocities
+    # The paper's 32-D configuration: 7 angles, 3 end-effector points, their velocities.
+    net = VisuomotorNetwork(240, 32, 7, rngs=nnx.Rngs(0))
     conv = (7 * 7 * 3 * 64 + 64) + (5 * 5 * 64 * 32 + 32) + (5 * 5 * 32 * 32 + 32)
-    dense = (64 + 14) * 40 + 40 + 40 * 40 + 40 + 40 * 7 + 7
+    temperature = 1  # learned, as the paper's
+    dense = (64 + 32) * 40 + 40 + 40 * 40 + 40 + 40 * 7 + 7
     assert conv_output_size(240) == 109  # the paper's 109x109 maps
-    assert parameter_count(net.trunk) == conv == 86_336
-    assert parameter_count(net) == conv + dense == 91_423
+    assert parameter_count(net.trunk) == conv + temperature == 86_337
+    assert parameter_count(net) == conv + temperature + dense == 92_144
 
 
 @pytest.mark.parametrize("head", HEADS)

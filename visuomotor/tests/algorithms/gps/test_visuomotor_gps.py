@@ -35,8 +35,8 @@ def test_the_network_sees_the_cube_only_through_the_camera():
                                      jax.random.PRNGKey(0))
     assert batch.images.shape == (2, 6, SIZE, SIZE, 3) and batch.images.dtype == np.uint8
     o = algorithm.inputs.of_batch(batch)
-    assert o.shape == (2, 6, 14 + SIZE * SIZE * 3)
-    np.testing.assert_array_equal(o[..., :14], batch.x[..., :14].astype(np.float32))
+    assert o.shape == (2, 6, 32 + SIZE * SIZE * 3)  # the paper's 32-D configuration
+    np.testing.assert_array_equal(o[..., :32], batch.x.astype(np.float32))
     # The same arm state over two cube positions: only the image differs, and so do the
     # (untrained) network's torques.
     first = algorithm.agent.reset(0)
