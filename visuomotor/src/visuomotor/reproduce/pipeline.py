@@ -50,6 +50,10 @@ from visuomotor.runs import Run
 
 #: The methods compared, in the order of the paper's Figure 9.
 METHODS = ("end_to_end", "pose_features", "pose_prediction")
+#: Column names of the report where the group's name alone would not say it.
+GROUP_LABELS = {"train": "training positions", "new": "new positions",
+                "distractors": "the paper's distractors", "clutter": "clutter (harder)",
+                "colours": "cube recoloured (harder)", "lighting": "lighting"}
 
 
 @dataclass(frozen=True)
@@ -254,9 +258,10 @@ def report(pipeline: Pipeline) -> dict[str, Any]:
 def markdown(summary: dict[str, Any]) -> str:
     """The success table and the trials table, as Markdown."""
     groups = list(next(iter(summary["success"].values())))
+    labels = [GROUP_LABELS.get(g, g) for g in groups]
     lines = [f"Success of the network alone ({summary['task']}, {summary['image_size']} px, "
              f"final distance below {summary['success_threshold']} m):", "",
-             "| method | " + " | ".join(groups) + " |",
+             "| method | " + " | ".join(labels) + " |",
              "|---|" + "---|" * len(groups)]
     for method, row in summary["success"].items():
         cells = [f"{row[g]['successes']}/{row[g]['conditions']}" for g in groups]
