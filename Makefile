@@ -74,6 +74,7 @@ bench: sync  ## capeval vs pycocoevalcap side by side (METEOR, and one very long
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_iteration.py
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_sampling.py
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_gps_iteration.py
+	$(UV) run --no-sync python visuomotor/benches/bench_conv.py
 
 clean:  ## remove build outputs and the virtual environment
 	rm -rf .venv capeval/target
