@@ -136,9 +136,10 @@ def plot_pose_errors(results: dict[str, Any], path: str | Path) -> None:
     ax.set_ylabel("held-out error of the target's points (cm)")
     if scenes:  # errors in the distractor scenes can be ten times the plain ones
         ax.set_yscale("log")
+    scenes_note = ", randomised scenes" if results.get("randomise") else ""
     ax.set_title(f"pose regression, {results['task']}, {results['images']} images of "
-                 f"{results['image_size']} px", fontsize=9)
-    ax.legend(fontsize=8)
+                 f"{results['image_size']} px{scenes_note}", fontsize=9)
+    ax.legend(fontsize=8, bbox_to_anchor=(1.01, 1), loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
