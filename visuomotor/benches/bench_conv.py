@@ -17,18 +17,12 @@ os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
 
 import argparse
 import time
-from unittest import mock
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import nnx
 
-from visuomotor.policy import conv, vision
-
-
-def _xla_conv(x, kernel, stride=1):
-    return conv._forward(x, kernel, stride)
+from visuomotor.policy import vision
 
 
 def _gradient_fn(size: int):
@@ -61,11 +55,15 @@ def main() -> None:
         images = jnp.asarray(rng.integers(0, 256, (args.batch, size, size, 3)), jnp.float32)
         targets = jnp.asarray(rng.normal(size=(args.batch, 9)), jnp.float32)
         repeats = 10 if size <= 100 else 3
+        vision.KERNEL_GRADIENT = "patches"
         ours_fn, params = _gradient_fn(size)
         ours, ours_grad = _seconds(ours_fn, params, images, targets, repeats=repeats)
-        with mock.patch.object(vision, "conv2d", _xla_conv):
+        vision.KERNEL_GRADIENT = "xla"
+        try:
             xla_fn, _ = _gradient_fn(size)
             xla, xla_grad = _seconds(xla_fn, params, images, targets, repeats=repeats)
+        finally:
+            vision.KERNEL_GRADIENT = "patches"
         diffs = [float(jnp.max(jnp.abs(a - b)) / (jnp.max(jnp.abs(b)) + 1e-30))
                  for a, b in zip(jax.tree.leaves(ours_grad), jax.tree.leaves(xla_grad),
                                  strict=True)]

@@ -11,8 +11,8 @@ at 240 px. The forward and the input's gradient stay XLA convolutions (the latte
 forward one: the output gradient, spaced by the stride and padded by the kernel, with
 the flipped, transposed kernel), which XLA runs well.
 
-On other backends (a GPU) `conv2d` is XLA's convolution with autodiff, the fast path
-there. The values equal XLA's to float32 rounding (tests/policy/test_conv.py).
+On other backends (a GPU), and for small maps where the scan's steps cost more than
+they save, `conv2d` is XLA's convolution with autodiff. The values equal XLA's to float32 rounding (tests/policy/test_conv.py).
 """
 
 from __future__ import annotations
@@ -26,10 +26,28 @@ from jax import lax
 _DIMS = ("NHWC", "HWIO", "NHWC")
 
 
-def conv2d(x: jax.Array, kernel: jax.Array, stride: int = 1) -> jax.Array:
+#: Below this many output positions per image, the scan's per-image steps cost more than
+#: they save: at 32 px (maps of 13, 9 and 5 a side) the trunk's gradient took 0.040 s by
+#: patches against XLA's 0.034; at 48 px (21, 17, 13) 0.179 against 0.221.
+MIN_PATCH_POSITIONS = 256
+
+
+def conv2d(x: jax.Array, kernel: jax.Array, stride: int = 1,
+           kernel_gradient: str = "auto") -> jax.Array:
     """Valid convolution of x (B, H, W, C) with kernel (kh, kw, C, K) at `stride`:
-    (B, (H - kh) // stride + 1, (W - kw) // stride + 1, K)."""
-    if jax.default_backend() == "cpu":
+    (B, (H - kh) // stride + 1, (W - kw) // stride + 1, K).
+
+    `kernel_gradient`: "patches" (this module's), "xla" (autodiff of XLA's), or "auto":
+    patches on the CPU where the output has at least `MIN_PATCH_POSITIONS` positions."""
+    if kernel_gradient not in ("auto", "patches", "xla"):
+        raise ValueError(f"kernel_gradient {kernel_gradient!r}: choose auto, patches or xla")
+    if kernel_gradient == "auto":
+        positions = (_output_side(x.shape[1], kernel.shape[0], stride)
+                     * _output_side(x.shape[2], kernel.shape[1], stride))
+        use_patches = jax.default_backend() == "cpu" and positions >= MIN_PATCH_POSITIONS
+    else:
+        use_patches = kernel_gradient == "patches"
+    if use_patches:
         return _conv_fast_kernel_grad(x, kernel, stride)
     return _forward(x, kernel, stride)
 

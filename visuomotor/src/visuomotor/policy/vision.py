@@ -37,6 +37,9 @@ from visuomotor.policy.conv import conv2d
 from visuomotor.policy.networks import MLP
 
 HEADS = ("spatial_softmax", "softmax_fc", "fc", "maxpool_fc")
+#: How the convolutions' kernel gradient is computed (`visuomotor.policy.conv.conv2d`):
+#: "auto" everywhere but in benches/bench_conv.py, which times each way.
+KERNEL_GRADIENT = "auto"
 #: The smallest image side the three valid convolutions leave 2 x 2 maps of.
 MIN_IMAGE_SIZE = 25
 
@@ -111,7 +114,8 @@ class VisionTrunk(nnx.Module):
         x = jnp.asarray(images, jnp.float32) / 255.0
         for conv, stride in zip(self.convs, (2, 1, 1), strict=True):
             # nnx.Conv holds the parameters; conv2d computes (its gradient is fast on CPU).
-            x = jax.nn.relu(conv2d(x, conv.kernel.get_value(), stride) + conv.bias.get_value())
+            x = jax.nn.relu(conv2d(x, conv.kernel.get_value(), stride, KERNEL_GRADIENT)
+                            + conv.bias.get_value())
         return x
 
     def feature_points(self, images: jax.Array) -> jax.Array:
