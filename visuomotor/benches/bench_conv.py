@@ -17,6 +17,7 @@ os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
 
 import argparse
 import time
+
 import jax
 import jax.numpy as jnp
 import numpy as np

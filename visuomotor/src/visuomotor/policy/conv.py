@@ -12,7 +12,8 @@ forward one: the output gradient, spaced by the stride and padded by the kernel,
 the flipped, transposed kernel), which XLA runs well.
 
 On other backends (a GPU), and for small maps where the scan's steps cost more than
-they save, `conv2d` is XLA's convolution with autodiff. The values equal XLA's to float32 rounding (tests/policy/test_conv.py).
+they save, `conv2d` is XLA's convolution with autodiff. The values equal XLA's to
+float32 rounding (tests/policy/test_conv.py).
 """
 
 from __future__ import annotations
