@@ -45,11 +45,6 @@ _DISTRACTOR_OFFSETS = {"clutter_mug": (0.15, 0.30), "clutter_box": (-0.18, -0.32
                        "clutter_ball": (-0.32, 0.05), "clutter_bottle": (-0.24, 0.30)}
 
 
-def scene_names() -> tuple[str, ...]:
-    """The fixed scenes (any "random:<seed>" is a scene too)."""
-    return SCENES
-
-
 def random_scene(seed: int) -> str:
     """The name of the randomised scene drawn from `seed`."""
     return f"{RANDOM_PREFIX}{int(seed)}"
@@ -137,8 +132,7 @@ class SceneSetter:
         for g in self._objects:
             if m.geom_rgba[g, 3] == 0:
                 continue
-            outside = np.maximum(np.abs(m.geom_pos[g, :2] - centre) - half, 0.0)
-            gaps[self._names[g]] = float(np.linalg.norm(outside) - self._radius(g))
+            gaps[self._names[g]] = _gap(m.geom_pos[g, :2], self._radius(g), centre, half)
         return gaps
 
     def _radius(self, g: int) -> float:
@@ -191,11 +185,17 @@ class SceneSetter:
             for _ in range(50):
                 xy = rng.uniform(table_centre - table_half + radius,
                                  table_centre + table_half - radius)
-                outside = np.maximum(np.abs(xy - centre) - half, 0.0)
-                if np.linalg.norm(outside) - radius >= CLEARANCE:
+                if _gap(xy, radius, centre, half) >= CLEARANCE:
                     m.geom_pos[g, :2] = xy
                     m.geom_rgba[g, 3] = 1.0
                     break
+
+
+def _gap(xy: np.ndarray, radius: float, centre: np.ndarray, half: np.ndarray) -> float:
+    """The gap (m) between a circle (centre xy, `radius`) and the box (`centre`, `half`
+    sizes) in the table plane; negative where they overlap."""
+    outside = np.maximum(np.abs(xy - centre) - half, 0.0)
+    return float(np.linalg.norm(outside) - radius)
 
 
 def _unit(v) -> np.ndarray:

@@ -118,9 +118,15 @@ class Pipeline:
         last = wired[previous]
         frozen = last.replace(name=f"{last.name}_pose_features", gps=dataclasses.replace(
             last.gps, frozen_vision_iterations=last.algorithm.iterations))
-        seeds = {f"{last.name}-seed{s}": last.replace(name=f"{last.name}-seed{s}", seed=s)
-                 for s in self.end_to_end_seeds if s != last.seed}
+        seeds = {name: last.replace(name=name, seed=s)
+                 for s, name in self._other_seed_runs().items()}
         return wired | {frozen.name: frozen} | seeds
+
+    def _other_seed_runs(self) -> dict[int, str]:
+        """Each extra seed of the end-to-end phase and its run's name (the name
+        `visuomotor train --seed S` gives it)."""
+        last = self.phases[-1]
+        return {s: f"{last.name}-seed{s}" for s in self.end_to_end_seeds if s != last.seed}
 
     def method_runs(self) -> dict[str, ExperimentConfig]:
         """The config of each method's network (pose prediction: the full-state one),
@@ -131,9 +137,8 @@ class Pipeline:
         runs = {"end_to_end": configs[last.name],
                 "pose_features": configs[f"{last.name}_pose_features"],
                 "pose_prediction": full_state}
-        for s in self.end_to_end_seeds:
-            if s != last.seed:
-                runs[f"end_to_end_seed{s}"] = configs[f"{last.name}-seed{s}"]
+        for s, name in self._other_seed_runs().items():
+            runs[f"end_to_end_seed{s}"] = configs[name]
         return runs
 
 
