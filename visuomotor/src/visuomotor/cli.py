@@ -118,7 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
         "Table 3). Writes results.json, pose_errors.png, feature_points.png (the spatial "
         "softmax's feature points on held-out images) and each head's parameters.",
         epilog="example:\n  visuomotor pretrain-pose arm7_cube --images 1000 --image-size 64\n"
-        "  visuomotor pretrain-pose arm7_cube --heads spatial_softmax --steps 500",
+        "  visuomotor pretrain-pose arm7_cube --heads spatial_softmax --steps 500\n\n"
+        "The same command again keeps the heads already trained into the same -o folder "
+        "and resumes\na head cut short from its checkpoint (pose_<head>.checkpoint.npz, "
+        "every 10 minutes).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     pose.add_argument("task", help="a task with a camera and a moving target, e.g. arm7_cube")
     pose.add_argument("--images", type=int,
@@ -296,6 +299,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 def _ilqg(args: argparse.Namespace) -> int:
     from visuomotor import envs
+    from visuomotor.files import replacing
     from visuomotor.reproduce.ilqg_line import ilqg_reference
 
     if args.task not in envs.names():
@@ -313,9 +317,8 @@ def _ilqg(args: argparse.Namespace) -> int:
     result = ilqg_reference(args.task, iterations=args.iterations, conditions=args.conditions,
                             verbose=not args.quiet, **overrides)
     output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_suffix(output.suffix + ".tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    tmp.replace(output)
+    with replacing(output) as partial:
+        partial.write_text(json.dumps(result, indent=1))
     print(f"{output}: final distances "
           + ", ".join(f"{d:.3f}" for d in result["final_distance"])
           + f" (mean {result['mean_final_distance']:.3f})")

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import json
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +33,7 @@ from flax import nnx
 
 from visuomotor.envs import Condition, Task, make_agent
 from visuomotor.envs.scenes import random_scene
+from visuomotor.files import replacing
 from visuomotor.policy.flat_state import fill, flat_arrays
 from visuomotor.policy.vision import PoseRegressor
 
@@ -117,6 +120,7 @@ class PoseModel:
     pose_mean: np.ndarray
     pose_scale: np.ndarray
     losses: np.ndarray
+    training_seconds: float = 0.0  # over all sessions of a resumed training; not saved
 
     def save(self, path) -> None:
         """The regressor's parameters, its architecture and the pose standardisation,
@@ -180,9 +184,15 @@ def _apply(graphdef):
 def train(data: PoseData, head: str = "spatial_softmax",
           settings: PoseTrainingSettings | None = None,
           filters: tuple[int, int, int] = (64, 32, 32),
-          progress: Callable[[int, float], None] | None = None) -> PoseModel:
+          progress: Callable[[int, float], None] | None = None,
+          checkpoint: Path | None = None, checkpoint_seconds: float = 600.0) -> PoseModel:
     """Fit a `PoseRegressor` with `head` to the standardised poses (mean squared error,
     Adam on mini-batches); `progress(step, loss)` after each step.
+
+    With `checkpoint`, the training state is written there every `checkpoint_seconds`
+    and a checkpoint of the same data, head and settings found there is resumed: the
+    result equals an uninterrupted run's (a 240 px head takes hours). The caller removes
+    the file once it has saved the model.
 
     One jitted step per batch, not one compiled scan as for the small policies: with
     convolutions a step takes far longer than its dispatch, and XLA's CPU scan of them
@@ -210,14 +220,68 @@ def train(data: PoseData, head: str = "spatial_softmax",
     rng = np.random.default_rng(s.seed)
     batch = min(s.batch_size, len(data))
     losses = np.empty(s.steps)
-    for i in range(s.steps):
+    first, earlier_seconds = 0, 0.0
+    key = _training_key(data, head, s, filters)
+    if checkpoint is not None:
+        saved = _load_training_state(checkpoint, key, (params, opt_state))
+        if saved is not None:
+            first, (params, opt_state), losses[:first], rng.bit_generator.state, \
+                earlier_seconds = saved
+    started = saved_at = time.monotonic()
+    for i in range(first, s.steps):
         idx = rng.choice(len(data), batch, replace=False)
         params, opt_state, value = step(params, opt_state, data.images[idx], targets[idx])
         losses[i] = float(value)
         if progress is not None:
             progress(i, losses[i])
+        if checkpoint is not None and time.monotonic() - saved_at >= checkpoint_seconds:
+            saved_at = time.monotonic()
+            _save_training_state(checkpoint, key, i + 1, (params, opt_state),
+                                 losses[:i + 1], rng, earlier_seconds + saved_at - started)
     nnx.update(model, params)
-    return PoseModel(model, mean, scale, losses)
+    return PoseModel(model, mean, scale, losses,
+                     training_seconds=earlier_seconds + time.monotonic() - started)
+
+
+def _training_key(data: PoseData, head: str, settings: PoseTrainingSettings,
+                  filters: tuple[int, ...]) -> str:
+    """What a checkpoint must have been trained on to be resumed: a digest of the data,
+    the head, the settings and the filters."""
+    digest = hashlib.sha256(repr((head, settings, tuple(filters))).encode())
+    digest.update(np.ascontiguousarray(data.images).data)
+    digest.update(np.ascontiguousarray(data.poses).data)
+    return digest.hexdigest()
+
+
+def _save_training_state(path: Path, key: str, step: int, state, losses: np.ndarray,
+                         rng: np.random.Generator, seconds: float) -> None:
+    """Parameters and optimiser state as arrays (no pickled classes), with the step, the
+    losses so far, the batch sampler's state and the training time so far, written whole
+    or not at all."""
+    leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(state)]
+    meta = {"key": key, "step": step, "rng": rng.bit_generator.state, "seconds": seconds}
+    with replacing(path) as partial:
+        np.savez(partial, *leaves, __losses__=losses, __meta__=np.array(json.dumps(meta)))
+
+
+def _load_training_state(path: Path, key: str, like):
+    """(step, state, losses, rng state, seconds) from a checkpoint of this training at `path`;
+    None if there is none or it belongs to other data or settings (training starts
+    over and overwrites it)."""
+    if not path.exists():
+        return None
+    with np.load(path) as saved:
+        meta = json.loads(str(saved["__meta__"]))
+        if meta["key"] != key:
+            return None
+        leaves, treedef = jax.tree.flatten(like)
+        if sum(name.startswith("arr_") for name in saved.files) != len(leaves):
+            return None
+        stored = [saved[f"arr_{i}"] for i in range(len(leaves))]
+        if any(a.shape != np.shape(b) for a, b in zip(stored, leaves, strict=True)):
+            return None
+        state = jax.tree.unflatten(treedef, [jnp.asarray(a) for a in stored])
+        return meta["step"], state, saved["__losses__"], meta["rng"], meta["seconds"]
 
 
 def point_errors(model: PoseModel, data: PoseData) -> np.ndarray:

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from visuomotor.config import ExperimentConfig, from_dict
+from visuomotor.files import replacing
 
 
 def _same_but_iterations(a: ExperimentConfig, b: ExperimentConfig) -> bool:
@@ -74,10 +75,8 @@ class Run:
 
     def save_checkpoint(self, state: Any) -> None:
         """Atomically replace the checkpoint (a crash never leaves half a file)."""
-        tmp = self.checkpoint_path.with_suffix(".tmp")
-        with tmp.open("wb") as f:
+        with replacing(self.checkpoint_path) as partial, partial.open("wb") as f:
             pickle.dump(state, f)
-        tmp.replace(self.checkpoint_path)
 
     def load_checkpoint(self) -> Any | None:
         """The state the last completed iteration saved (None: no checkpoint yet)."""

@@ -8,8 +8,10 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import jax
 import numpy as np
 import pytest
+from flax import nnx
 
 from visuomotor import envs
 from visuomotor import pose_pretraining as pp
@@ -59,6 +61,54 @@ def test_regression_beats_guessing_the_mean_pose(data):
                            axis=-1).mean()
     assert pp.point_errors(model, test).mean() < 0.6 * guess
     assert model.losses[-20:].mean() < 0.5 * model.losses[:5].mean()
+
+
+class _Interrupted(Exception):
+    pass
+
+
+def _interrupt_after(step: int):
+    def progress(i, loss):
+        if i == step:
+            raise _Interrupted
+    return progress
+
+
+def _params(model: pp.PoseModel) -> list[np.ndarray]:
+    return [np.asarray(leaf) for leaf in jax.tree.leaves(nnx.state(model.regressor))]
+
+
+def test_a_training_cut_short_resumes_to_the_uninterrupted_result(data, tmp_path):
+    settings = pp.PoseTrainingSettings(steps=8, seed=3)
+    whole = pp.train(data, "fc", settings)
+    checkpoint = tmp_path / "pose_fc.checkpoint.npz"
+    with pytest.raises(_Interrupted):  # cut short in step 5, checkpointed every step
+        pp.train(data, "fc", settings, progress=_interrupt_after(5), checkpoint=checkpoint,
+                 checkpoint_seconds=0.0)
+    resumed_steps = []
+    resumed = pp.train(data, "fc", settings, checkpoint=checkpoint,
+                       progress=lambda i, loss: resumed_steps.append(i))
+    assert resumed_steps == [5, 6, 7]  # steps 0-4 came from the checkpoint
+    np.testing.assert_array_equal(resumed.losses, whole.losses)
+    for a, b in zip(_params(resumed), _params(whole), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert resumed.training_seconds > 0
+
+
+def test_a_checkpoint_of_other_settings_or_data_is_not_resumed(data, tmp_path):
+    checkpoint = tmp_path / "pose_fc.checkpoint.npz"
+    with pytest.raises(_Interrupted):
+        pp.train(data, "fc", pp.PoseTrainingSettings(steps=8, seed=3),
+                 progress=_interrupt_after(5), checkpoint=checkpoint, checkpoint_seconds=0)
+    reversed_data = pp.PoseData(data.images[::-1].copy(), data.poses[::-1].copy())
+    for seed, images in [(4, data), (3, reversed_data)]:
+        settings = pp.PoseTrainingSettings(steps=8, seed=seed)
+        steps: list[int] = []
+        model = pp.train(images, "fc", settings, checkpoint=checkpoint,
+                         progress=lambda i, loss, steps=steps: steps.append(i))
+        assert steps == list(range(8))  # started over
+        fresh = pp.train(images, "fc", settings)
+        np.testing.assert_array_equal(model.losses, fresh.losses)
 
 
 def test_the_command_writes_results_plot_and_parameters(tmp_path, capsys):

@@ -33,6 +33,7 @@ import numpy as np
 
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.envs import Task, make_agent
+from visuomotor.files import replacing
 
 
 @dataclass(frozen=True)
@@ -179,7 +180,6 @@ def cached_demonstration(task: Task, condition: int, settings: DemonstrationSett
         return LinearGaussianController.load(path)
     controller = demonstration(task, condition, settings, agent=agent)[0]
     base.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(f".{os.getpid()}.npz")  # whole files only, under races
-    controller.save(partial)
-    partial.replace(path)
+    with replacing(path) as partial:  # whole files only, also when two runs race
+        controller.save(partial)
     return controller

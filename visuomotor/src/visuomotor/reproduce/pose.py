@@ -6,8 +6,9 @@ Writes pose_<head>.npz (the vision layers the end-to-end phase starts from),
 results.json, pose_errors.png and feature_points.png under `out`.
 
 Each head's result is written as soon as it is trained: run the same experiment again
-and the heads already done (same settings, their .npz present) are kept, not retrained
-(at 240 px a head takes hours of one core)."""
+and the heads already done (same settings, their .npz present) are kept, not retrained,
+and a head cut short resumes from its checkpoint (pose_<head>.checkpoint.npz, written
+every 10 minutes): at 240 px a head takes hours of one core."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from tqdm import tqdm
 from visuomotor import envs
 from visuomotor import pose_pretraining as pp
 from visuomotor.config import PoseConfig
+from visuomotor.files import replacing
 from visuomotor.policy.vision import HEADS, MIN_IMAGE_SIZE, parameter_count
 from visuomotor.viz import feature_point_figure, plot_pose_errors
 
@@ -110,14 +112,18 @@ def run_pose_experiment(experiment: PoseExperiment, *, progress: bool = True,
             results["heads"][head] = done[head]
             log(f"{head:16s} kept from {out / 'results.json'} (already trained)")
             continue
-        start = time.perf_counter()
+        checkpoint = out / f"pose_{head}.checkpoint.npz"
         with tqdm(total=e.steps, desc=head, unit="step", disable=not progress) as bar:
             model = pp.train(train_data, head, pp.PoseTrainingSettings(steps=e.steps,
                                                                         seed=e.seed),
-                             progress=lambda i, loss: bar.update())
+                             progress=lambda i, loss: bar.update(i + 1 - bar.n),
+                             checkpoint=checkpoint)
+        scoring_start = time.perf_counter()
         test_err, train_err = pp.point_errors(model, test_data), pp.point_errors(model,
                                                                                 train_data)
-        model.save(out / f"pose_{head}.npz")
+        with replacing(out / f"pose_{head}.npz") as partial:
+            model.save(partial)
+        checkpoint.unlink(missing_ok=True)
         if head == "spatial_softmax":  # where its 32 feature points go on 4 test images
             shown = test_data.images[:4]
             feature_point_figure(shown, np.asarray(model.regressor.trunk.feature_points(
@@ -131,7 +137,8 @@ def run_pose_experiment(experiment: PoseExperiment, *, progress: bool = True,
             "scenes_cm": {scene: 100 * float(err.mean()) for scene, err in scene_errors.items()},
             "scenes_cm_std": {scene: 100 * float(err.std())
                               for scene, err in scene_errors.items()},
-            "seconds": time.perf_counter() - start}
+            # training over every session (a head cut short and resumed), then scoring
+            "seconds": model.training_seconds + time.perf_counter() - scoring_start}
         _write_results(out, results)
         in_scenes = "".join(f", {s} {v:.2f}" for s, v in
                             results["heads"][head]["scenes_cm"].items())
@@ -161,7 +168,5 @@ def _finished_heads(out: Path, results: dict[str, Any]) -> dict[str, Any]:
 
 def _write_results(out: Path, results: dict[str, Any]) -> None:
     """results.json, replaced whole (never half written)."""
-    path = out / "results.json"
-    partial = path.with_suffix(".json.partial")
-    partial.write_text(json.dumps(results, indent=2) + "\n")
-    partial.replace(path)
+    with replacing(out / "results.json") as partial:
+        partial.write_text(json.dumps(results, indent=2) + "\n")
