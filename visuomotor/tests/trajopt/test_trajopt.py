@@ -18,6 +18,7 @@ from visuomotor.trajopt import (
     absolute_expansion,
     augmented_cost,
     backward,
+    badmm_improvement,
     controller_kl_per_step,
     expected_cost,
     forward,
@@ -27,6 +28,7 @@ from visuomotor.trajopt import (
     new_step_mult,
     optimize,
     optimize_batch,
+    policy_penalty,
     quadratic_cost,
     trajectory_kl,
 )
@@ -445,6 +447,50 @@ def test_laplace_cost_estimate_by_hand_and_improvements():
     other_on_cur = 2 + 0 + 1.5 * 1.0 + 2 * 1.0
     assert float(mirror.predicted_impr) == pytest.approx(prev_cost - by_hand)
     assert float(mirror.actual_impr) == pytest.approx(prev_cost - other_on_cur)
+
+
+def _monte_carlo_penalty(rng, controller, policy, nu, dynamics, initial, n=100_000):
+    """sum_t nu_t E_p[log p(u_t|x_t) - log pi(u_t|x_t)] over sampled trajectories: the
+    penalty without the forward pass or the closed-form KL; (mean, standard error)."""
+    x, u = _rollouts(rng, controller, dynamics, initial, n)
+    total = np.zeros(n)
+    for t in range(T):
+        for ctrl, sign in ((controller, 1.0), (policy, -1.0)):
+            mean = x[:, t] @ np.asarray(ctrl.K[t]).T + np.asarray(ctrl.k[t])
+            total += sign * nu[t] * _gauss_logpdf(u[:, t], mean, np.asarray(ctrl.cov[t]))
+    return total.mean(), total.std() / np.sqrt(n)
+
+
+def test_badmm_improvement_adds_the_nu_weighted_kl_to_the_network():
+    rng = np.random.default_rng(11)
+    cost, *_ = _random_cost(rng)
+    prev_dyn, cur_dyn = _random_dynamics(rng, noise=0.05), _random_dynamics(rng, noise=0.05)
+    prev_init, cur_init = _random_initial(rng, 0.2), _random_initial(rng, 0.2)
+    prev, new = _random_controller(rng, gain=0.4), _random_controller(rng, gain=0.4)
+    prev_policy, cur_policy = _random_controller(rng, 0.4), _random_controller(rng, 0.4)
+    nu = jnp.asarray(rng.uniform(0.1, 3.0, T))  # varying over time
+    args = (prev, new, cost, prev_dyn, prev_init, cost, cur_dyn, cur_init)
+    plain = improvement(*args)
+    augmented = badmm_improvement(*args, prev_policy, cur_policy, nu)
+    # Each estimate gains its penalty, each under its own fit and linearisation.
+    for name, controller, policy, dyn, init in [
+            ("previous", prev, prev_policy, prev_dyn, prev_init),
+            ("predicted", new, prev_policy, prev_dyn, prev_init),
+            ("actual", new, cur_policy, cur_dyn, cur_init)]:
+        added = float(getattr(augmented, name) - getattr(plain, name))
+        mc, se = _monte_carlo_penalty(rng, controller, policy, np.asarray(nu), dyn, init)
+        assert added > 1.0 and abs(added - mc) < 5 * se, (name, added, mc, se)
+    assert float(augmented.predicted_impr) == pytest.approx(
+        float(augmented.previous - augmented.predicted))
+    assert float(augmented.actual_impr) == pytest.approx(
+        float(augmented.previous - augmented.actual))
+    # Without the penalty's weight it is the controllers' rule; a controller equal to
+    # the network pays none.
+    zero = badmm_improvement(*args, prev_policy, cur_policy, jnp.zeros(T))
+    for name in ("previous", "predicted", "actual"):
+        assert float(getattr(zero, name)) == pytest.approx(float(getattr(plain, name)))
+    assert float(policy_penalty(prev_dyn, prev_init, new, new, nu)) == pytest.approx(
+        0.0, abs=1e-10)
 
 
 # ---------------------------------------------------------------------------------------

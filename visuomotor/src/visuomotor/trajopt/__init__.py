@@ -36,10 +36,12 @@ from visuomotor.trajopt.lqr import (
 )
 from visuomotor.trajopt.step_size import (
     Improvement,
+    badmm_improvement,
     expected_cost,
     expected_cost_under_gaussian,
     improvement,
     new_step_mult,
+    policy_penalty,
 )
 
 __all__ = [
@@ -56,6 +58,7 @@ __all__ = [
     "absolute_expansion",
     "augmented_cost",
     "backward",
+    "badmm_improvement",
     "controller_kl_per_step",
     "expected_cost",
     "expected_cost_under_gaussian",
@@ -67,6 +70,7 @@ __all__ = [
     "optimize",
     "optimize_augmented",
     "optimize_batch",
+    "policy_penalty",
     "quadratic_cost",
     "trajectory_kl",
     "value_scale",

@@ -10,7 +10,8 @@ epsilon = kl_step * step_mult * T; after each iteration (authors' code, `_stepad
     step_mult = clip(step_mult * new_mult, min_mult, max_mult)
 
 Each E[c] is the second-order (Laplace) estimate of the quadratic cost expansion under the
-forward-pass Gaussian of the controller on the given dynamics.
+forward-pass Gaussian of the controller on the given dynamics. BADMM's rule
+(`badmm_improvement`) adds its penalty sum_t nu_t KL_t(p || pi) to each estimate.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from visuomotor.controllers import LinearGaussianController
 from visuomotor.dynamics.linear import InitialState, LinearDynamics
 from visuomotor.pytree import pytree_dataclass
 from visuomotor.trajopt.forward import forward
+from visuomotor.trajopt.kl import controller_kl_per_step
 from visuomotor.trajopt.lqr import quadratic_cost
 
 if TYPE_CHECKING:
@@ -113,6 +115,51 @@ def improvement(
         predicted_impr=previous - predicted,
         actual_impr=previous - actual,
     )
+
+
+@jax.jit
+def policy_penalty(
+    dynamics: LinearDynamics,
+    initial: InitialState,
+    controller: LinearGaussianController,
+    linear_policy: LinearGaussianController,
+    nu: jax.Array,
+) -> jax.Array:
+    """BADMM's penalty sum_t nu_t KL_t(controller || linear_policy), under the forward-pass
+    marginals of `controller` on (dynamics, initial); nu (T,). Returns ()."""
+    marg = forward(controller, dynamics, initial)
+    return jnp.sum(nu * controller_kl_per_step(controller, linear_policy, marg.mu, marg.sigma))
+
+
+@jax.jit
+def badmm_improvement(
+    prev_controller: LinearGaussianController,
+    new_controller: LinearGaussianController,
+    prev_cost: CostExpansion,
+    prev_dynamics: LinearDynamics,
+    prev_initial: InitialState,
+    cur_cost: CostExpansion,
+    cur_dynamics: LinearDynamics,
+    cur_initial: InitialState,
+    prev_policy: LinearGaussianController,
+    cur_policy: LinearGaussianController,
+    nu: jax.Array,
+) -> Improvement:
+    """`improvement` of the objective BADMM's trajectory step minimises: each estimate
+    also counts the penalty sum_t nu_t KL_t(p || pi) (`policy_penalty`), pi the network
+    linearised as the step saw it (`prev_policy`, around the previous samples; for the
+    actual outcome `cur_policy`, around the new ones). As the authors' code: a step
+    that moves a controller toward the network is an improvement, not a failure."""
+    impr = improvement(prev_controller, new_controller, prev_cost, prev_dynamics,
+                       prev_initial, cur_cost, cur_dynamics, cur_initial)
+    previous = impr.previous + policy_penalty(prev_dynamics, prev_initial, prev_controller,
+                                              prev_policy, nu)
+    predicted = impr.predicted + policy_penalty(prev_dynamics, prev_initial, new_controller,
+                                                prev_policy, nu)
+    actual = impr.actual + policy_penalty(cur_dynamics, cur_initial, new_controller,
+                                          cur_policy, nu)
+    return Improvement(previous=previous, predicted=predicted, actual=actual,
+                       predicted_impr=previous - predicted, actual_impr=previous - actual)
 
 
 def new_step_mult(

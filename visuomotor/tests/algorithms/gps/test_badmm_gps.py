@@ -196,3 +196,39 @@ def test_the_policy_step_replays_the_last_iterations_samples():
         make_algorithm(from_dict({"name": "x", "task": "peg2d", "task_options": {"short": 20},
                                   "gps": {"method": "badmm", "policy_replay": -1}}),
                        envs.make("peg2d", short=20))
+
+
+def test_the_step_size_follows_the_trajectory_steps_objective_with_the_policy_kl(
+        monkeypatch):
+    """From the second iteration on, each condition's multiplier adapts to the predicted
+    and actual improvement of cost + sum_t nu_t KL_t(p || pi), pi the network as the
+    last trajectory step saw it (the previous one) and as it is now (the actual)."""
+    from visuomotor import envs, trajopt
+    from visuomotor.algorithms import BADMMGPS
+
+    calls = []
+    real = trajopt.badmm_improvement
+
+    def spy(*args):
+        calls.append((args, real(*args)))
+        return calls[-1][1]
+
+    monkeypatch.setattr(trajopt, "badmm_improvement", spy)
+    algorithm = BADMMGPS(_config(), envs.make("peg2d", short=30))
+    state = algorithm.initial_state()
+    algorithm.iterate(state)
+    assert calls == []  # no trajectory step before the first: the controllers' rule
+    seen_policies = list(state.step_policies)
+    multipliers, nus = [cs.step_mult for cs in state.conditions], [n for _, n in state.duals]
+    second = algorithm.iterate(state)
+    algorithm.close()
+    assert len(calls) == 4
+    for c, (args, impr) in enumerate(calls):
+        assert args[8] is seen_policies[c]  # the linearisation the last step used
+        np.testing.assert_array_equal(args[10], nus[c])
+        assert float(impr.predicted - impr.previous) != pytest.approx(0.0)
+        rule = algorithm.step_size
+        expected = float(trajopt.new_step_mult(impr.predicted_impr, impr.actual_impr,
+                                               multipliers[c], rule.min_step_mult,
+                                               rule.max_step_mult))
+        assert second["step_mult"][c] == pytest.approx(expected)
