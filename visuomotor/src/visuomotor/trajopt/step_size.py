@@ -79,6 +79,11 @@ class Improvement:
     predicted_impr: jax.Array
     actual_impr: jax.Array
 
+    @classmethod
+    def of(cls, previous: jax.Array, predicted: jax.Array, actual: jax.Array) -> Improvement:
+        return cls(previous=previous, predicted=predicted, actual=actual,
+                   predicted_impr=previous - predicted, actual_impr=previous - actual)
+
 
 @jax.jit
 def improvement(
@@ -108,13 +113,7 @@ def improvement(
     previous = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, prev_controller))
     predicted = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, new_controller))
     actual = jnp.sum(expected_cost(cur_cost, cur_dynamics, cur_initial, actual_controller))
-    return Improvement(
-        previous=previous,
-        predicted=predicted,
-        actual=actual,
-        predicted_impr=previous - predicted,
-        actual_impr=previous - actual,
-    )
+    return Improvement.of(previous, predicted, actual)
 
 
 @jax.jit
@@ -158,8 +157,7 @@ def badmm_improvement(
                                                 prev_policy, nu)
     actual = impr.actual + policy_penalty(cur_dynamics, cur_initial, new_controller,
                                           cur_policy, nu)
-    return Improvement(previous=previous, predicted=predicted, actual=actual,
-                       predicted_impr=previous - predicted, actual_impr=previous - actual)
+    return Improvement.of(previous, predicted, actual)
 
 
 def new_step_mult(
