@@ -27,6 +27,7 @@ Activation = Literal["relu", "softplus", "tanh"]
 NetworkKind = Literal["mlp", "full_state", "visuomotor"]
 VisionHead = Literal["spatial_softmax", "softmax_fc", "fc", "maxpool_fc"]
 PolicyPrior = Literal["gmm", "none"]
+RolloutScenes = Literal["task", "random"]
 BaselineMethod = Literal["none", "cem", "rwr", "reps", "reps_pseudo", "pilco"]
 BaselinePolicy = Literal["controller", "network"]
 
@@ -152,6 +153,12 @@ class GPSConfig:
     #: toward a mixture over the recent samples' [x; mu_pi(x)] (settings of [dynamics]);
     #: "none" fits each step from its own samples alone.
     policy_prior: PolicyPrior = "gmm"
+    #: Visuomotor: the scene the training rollouts are rendered in. "task": each
+    #: condition's own (the paper's setup); "random": each condition's samples of each
+    #: iteration in a fresh randomised scene (envs.scenes "random:<seed>", as the pose
+    #: images), so that training does not fit the camera to one backdrop. Not the
+    #: paper's (its images came from a real lab, whose light and background vary).
+    rollout_scenes: RolloutScenes = "task"
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import dataclasses
 import os
 import weakref
+from collections.abc import Iterator
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -136,6 +138,19 @@ class MujocoAgent:
     @property
     def dt(self) -> float:
         return self.task.dt
+
+    @contextlib.contextmanager
+    def scene(self, condition: int, scene: str) -> Iterator[None]:
+        """Within the block, condition `condition` is shown in `scene` (envs.scenes);
+        its physics and every other condition are unchanged."""
+        task = self.task
+        conditions = list(task.conditions)
+        conditions[condition] = dataclasses.replace(conditions[condition], scene=scene)
+        self.task = task.replace(conditions=tuple(conditions))
+        try:
+            yield
+        finally:
+            self.task = task
 
     def reset(self, condition: int) -> Observation:
         cond = self.task.conditions[condition]

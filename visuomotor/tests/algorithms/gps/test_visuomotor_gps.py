@@ -75,3 +75,28 @@ def test_batches_concatenate_with_and_without_images():
     np.testing.assert_array_equal(whole.images[2], parts[1].images[0])
     np.testing.assert_array_equal(whole.x[:2], parts[0].x)
     assert SampleBatch.concatenate([batch(1, False), batch(2, False)]).images is None
+
+
+def test_random_rollout_scenes_change_the_images_not_the_physics():
+    """`rollout_scenes = "random"`: each sampling of a condition in a scene of its own,
+    drawn from the key (the same key, the same scene); states and torques as in the
+    task's scene; afterwards the condition shows its own scene again."""
+    key = jax.random.PRNGKey(3)
+    plain = BADMMGPS(_config(iterations=1), envs.make("arm7_cube", short=6))
+    randomised = BADMMGPS(_config(iterations=1, rollout_scenes="random"),
+                          envs.make("arm7_cube", short=6))
+    controller = plain.initial_state().conditions[2].controller
+    no_clock = lambda stage, f, *args: f(*args)  # noqa: E731
+    batches = [a.sample(2, controller, k, no_clock)
+               for a, k in ((plain, key), (randomised, key), (randomised, key),
+                            (randomised, jax.random.PRNGKey(4)))]
+    np.testing.assert_allclose(batches[1].x, batches[0].x, atol=1e-9)
+    assert np.abs(batches[1].images.astype(int) - batches[0].images).mean() > 5
+    np.testing.assert_array_equal(batches[2].images, batches[1].images)
+    assert np.abs(batches[3].images.astype(int) - batches[1].images).mean() > 5
+    np.testing.assert_array_equal(randomised.agent.reset(2).image, plain.agent.reset(2).image)
+    plain.close()
+    randomised.close()
+    with pytest.raises(ValueError, match=r"sampling\.workers = 0"):
+        BADMMGPS(_config(rollout_scenes="random", network="full_state"),
+                 envs.make("arm7_cube", short=6))

@@ -47,6 +47,7 @@ from visuomotor.algorithms.step_size import StepSizeRule
 from visuomotor.config import ExperimentConfig
 from visuomotor.controllers import LinearGaussianController
 from visuomotor.envs import Task, make_agent
+from visuomotor.envs.scenes import RANDOM_PREFIX
 from visuomotor.gps.observations import policy_inputs
 from visuomotor.policy import (
     MIN_IMAGE_SIZE,
@@ -92,6 +93,12 @@ class GuidedPolicySearch(Learner):
         if g.policy_replay < 0:
             raise ValueError(f"gps.policy_replay = {g.policy_replay}: use 0 (this "
                              "iteration's samples alone) or more")
+        if g.rollout_scenes == "random" and (g.network != "visuomotor"
+                                             or config.sampling.workers > 0):
+            raise ValueError("gps.rollout_scenes = 'random' renders the training rollouts "
+                             "in randomised scenes: it needs gps.network = 'visuomotor' and "
+                             "sampling in this process. Fix: set sampling.workers = 0, or "
+                             "rollout_scenes = 'task'")
         self.step_size = StepSizeRule.from_config(config, task.T)
         self.inputs = policy_inputs(g, task)
         self.training = network_training(g, config.seed)
@@ -180,6 +187,15 @@ class GuidedPolicySearch(Learner):
 
         return self.finish_iteration(state, clock, record | evaluation | {
             "policy_loss": list(losses)})
+
+    def sample(self, c: int, controller, key: jax.Array, timed):
+        """The controller's rollouts, with `[gps] rollout_scenes = "random"` rendered in
+        a randomised scene drawn from `key` (so a resumed run draws the same ones)."""
+        if self.config.gps.rollout_scenes == "task":
+            return super().sample(c, controller, key, timed)
+        seed = int(jax.random.randint(jax.random.fold_in(key, 1), (), 0, 2**31 - 1))
+        with self.agent.scene(c, f"{RANDOM_PREFIX}{seed}"):
+            return super().sample(c, controller, key, timed)
 
     def _observe(self, state: GPSState, c: int, fit_c: ConditionFit) -> None:
         """The network's observations of condition c's samples, added to its prior."""
