@@ -110,10 +110,24 @@ def improvement(
     controller, is what the step is meant to improve).
     """
     actual_controller = new_controller if actual_controller is None else actual_controller
-    previous = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, prev_controller))
-    predicted = jnp.sum(expected_cost(prev_cost, prev_dynamics, prev_initial, new_controller))
-    actual = jnp.sum(expected_cost(cur_cost, cur_dynamics, cur_initial, actual_controller))
-    return Improvement.of(previous, predicted, actual)
+    return Improvement.of(
+        _estimate(prev_cost, prev_dynamics, prev_initial, prev_controller),
+        _estimate(prev_cost, prev_dynamics, prev_initial, new_controller),
+        _estimate(cur_cost, cur_dynamics, cur_initial, actual_controller))
+
+
+def _estimate(cost, dynamics, initial, controller, linear_policy=None, nu=None) -> jax.Array:
+    """The summed Laplace estimate of `controller`'s cost on (dynamics, initial), plus
+    BADMM's penalty where `linear_policy` is given: one forward pass for both."""
+    marg = forward(controller, dynamics, initial)
+    total = jnp.sum(expected_cost_under_gaussian(cost, marg.mu, marg.sigma))
+    if linear_policy is not None:
+        total = total + _penalty(controller, linear_policy, nu, marg)
+    return total
+
+
+def _penalty(controller, linear_policy, nu, marg) -> jax.Array:
+    return jnp.sum(nu * controller_kl_per_step(controller, linear_policy, marg.mu, marg.sigma))
 
 
 @jax.jit
@@ -126,8 +140,7 @@ def policy_penalty(
 ) -> jax.Array:
     """BADMM's penalty sum_t nu_t KL_t(controller || linear_policy), under the forward-pass
     marginals of `controller` on (dynamics, initial); nu (T,). Returns ()."""
-    marg = forward(controller, dynamics, initial)
-    return jnp.sum(nu * controller_kl_per_step(controller, linear_policy, marg.mu, marg.sigma))
+    return _penalty(controller, linear_policy, nu, forward(controller, dynamics, initial))
 
 
 @jax.jit
@@ -145,19 +158,15 @@ def badmm_improvement(
     nu: jax.Array,
 ) -> Improvement:
     """`improvement` of the objective BADMM's trajectory step minimises: each estimate
-    also counts the penalty sum_t nu_t KL_t(p || pi) (`policy_penalty`), pi the network
+    also counts the penalty sum_t nu_t KL_t(p || pi) (`policy_penalty`, from the same
+    forward pass as the cost), pi the network
     linearised as the step saw it (`prev_policy`, around the previous samples; for the
     actual outcome `cur_policy`, around the new ones). As the authors' code: a step
     that moves a controller toward the network is an improvement, not a failure."""
-    impr = improvement(prev_controller, new_controller, prev_cost, prev_dynamics,
-                       prev_initial, cur_cost, cur_dynamics, cur_initial)
-    previous = impr.previous + policy_penalty(prev_dynamics, prev_initial, prev_controller,
-                                              prev_policy, nu)
-    predicted = impr.predicted + policy_penalty(prev_dynamics, prev_initial, new_controller,
-                                                prev_policy, nu)
-    actual = impr.actual + policy_penalty(cur_dynamics, cur_initial, new_controller,
-                                          cur_policy, nu)
-    return Improvement.of(previous, predicted, actual)
+    return Improvement.of(
+        _estimate(prev_cost, prev_dynamics, prev_initial, prev_controller, prev_policy, nu),
+        _estimate(prev_cost, prev_dynamics, prev_initial, new_controller, prev_policy, nu),
+        _estimate(cur_cost, cur_dynamics, cur_initial, new_controller, cur_policy, nu))
 
 
 def new_step_mult(

@@ -60,7 +60,7 @@ class BADMMGPS(GuidedPolicySearch):
         step toward the network is not counted as a failed one. Before the first
         trajectory step: the controllers' rule."""
         cs = state.conditions[c]
-        previous_policy = (state.step_policies or [None] * (c + 1))[c]
+        previous_policy = state.step_policies[c] if state.step_policies else None
         if cs.last is None or previous_policy is None:
             return super().step_bound(state, c, fit_c)
         last_cost, last_dynamics, last_initial, last_controller = cs.last
