@@ -94,6 +94,27 @@ def test_the_block_fits_the_hole_at_the_target(task, agents):
         assert split.success(obs) and split.distance(obs) < 1e-3
 
 
+def test_the_holes_mouth_is_bevelled_2_cm_at_45_degrees(task):
+    """Vertical rays down onto the cube, across the hole's axis in x and in y: the floor
+    (0.00) within 3 cm of the axis, the bevel's 45 degree slope (z = a + 0.03 at a from
+    the axis) from 3 to 5 cm, the walls' flat top (0.08) beyond."""
+    model = envs.make_agent(task).model
+    data = mujoco.MjData(model)
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, task.hole_body)
+    model.body_pos[body] = task.hole_bottom(4)
+    mujoco.mj_forward(model, data)
+    geom = np.zeros(1, np.int32)
+    for axis in (0, 1):
+        for a in (-0.07, -0.045, -0.035, -0.02, 0.0, 0.025, 0.04, 0.048, 0.06):
+            start = task.hole_bottom(4) + np.array([0.0, 0.0, 0.3])
+            start[axis] += a
+            along = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), None, 1,
+                                  -1, geom)
+            height = 0.3 - along
+            expected = 0.0 if abs(a) < 0.03 else min(abs(a) + 0.03, 0.08)
+            assert height == pytest.approx(expected, abs=1e-6), (axis, a)  # float32 meshes
+
+
 def test_the_policy_state_is_the_same_at_every_cube_position(task, agents):
     """The controllers' state has the arm and the block, never the cube: every start
     looks the same to a full-state policy, so only the image can tell where to go."""

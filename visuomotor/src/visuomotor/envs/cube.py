@@ -45,13 +45,14 @@ def arm7_cube() -> Task:
         ee_sites=("peg_tip", "peg_base", "peg_side"),
         peg_length=CUBE_BLOCK_LENGTH,
         target_offsets=CUBE_TARGET_OFFSETS,
-        success_threshold=0.02,  # the block's bottom within 2 cm of the hole's (6 cm deep)
+        success_threshold=0.02,  # the block's bottom within 2 cm of the hole's (8 cm deep)
         # The paper's: wl2 d^2 + wlog log(d^2 + alpha) + wu |u|^2, wl2 1e-3, wlog 1,
         # wu 1e-2 (our action term is 1/2 wu |u|^2, hence 2e-2).
         cost=CostParams(wu=2e-2, wp=1.0, alpha=1e-5, l2=1e-3, log=1.0, penalty="log"),
         description=(
             "Shape-sorting cube: the 7-DoF arm inserts a square block (4 cm, 12 cm long) into"
-            " the 6 cm hole of a cube placed over a 16 x 10 cm region; x = [qpos 7, qvel 7,"
+            " the 6 cm hole (its mouth bevelled to 10 cm) of a cube placed over a 16 x 10 cm"
+            " region; x = [qpos 7, qvel 7,"
             " 3 block points 9, their velocities 9] (32-D), dU 7, T 100 at 20 Hz; 9"
             " training positions (3 x 3 grid), tests: 4 new positions and 3 training"
             " positions in each distractor scene (the paper's distractors; clutter,"

@@ -8,7 +8,10 @@
   Block: 0.04 x 0.04 in section, 0.12 long (from 0.1 to 0.22 in front of the wrist),
   three sites for the cost (tip = block bottom centre, base = block top centre, side =
   a corner of the top, so the three fix the block's pose, roll included). Hole: 0.06
-  square (1 cm clearance a side), 0.08 deep; cube 0.16 x 0.16 x 0.12 on the table.
+  square (1 cm clearance a side), 0.08 deep, its mouth bevelled 2 cm at 45 degrees (0.10
+  across at the top: a block landing up to 3 cm off the axis slides in, where the square
+  edge of a rigid simulated cube stopped it on the rim; docs/benchmarks.md, issue 28);
+  cube 0.16 x 0.16 x 0.12 on the table.
 
   Distractor geoms (clutter_*) are visual only (no contacts) and transparent in the
   plain scene; envs/scenes.py shows them, recolours or relights per condition.
@@ -29,6 +32,49 @@
     <texture name="stripes" type="2d" builtin="checker" rgb1="0.9 0.9 0.2" rgb2="0.2 0.6 0.3"
              width="32" height="32"/>
     <material name="stripes" texture="stripes" texrepeat="3 3"/>
+    <!-- The cube's four walls around the hole: prisms, each wall's inner top edge
+         bevelled 2 cm at 45 degrees, so the hole is 0.06 square from its bottom
+         to 0.06 up and widens to 0.10 at the top (0.08). -->
+    <mesh name="wall_px" vertex="0.03 -0.08 0
+            0.08 -0.08 0
+            0.08 -0.08 0.08
+            0.05 -0.08 0.08
+            0.03 -0.08 0.06
+            0.03 0.08 0
+            0.08 0.08 0
+            0.08 0.08 0.08
+            0.05 0.08 0.08
+            0.03 0.08 0.06"/>
+    <mesh name="wall_nx" vertex="-0.03 -0.08 0
+            -0.08 -0.08 0
+            -0.08 -0.08 0.08
+            -0.05 -0.08 0.08
+            -0.03 -0.08 0.06
+            -0.03 0.08 0
+            -0.08 0.08 0
+            -0.08 0.08 0.08
+            -0.05 0.08 0.08
+            -0.03 0.08 0.06"/>
+    <mesh name="wall_py" vertex="-0.03 0.03 0
+            -0.03 0.08 0
+            -0.03 0.08 0.08
+            -0.03 0.05 0.08
+            -0.03 0.03 0.06
+            0.03 0.03 0
+            0.03 0.08 0
+            0.03 0.08 0.08
+            0.03 0.05 0.08
+            0.03 0.03 0.06"/>
+    <mesh name="wall_ny" vertex="-0.03 -0.03 0
+            -0.03 -0.08 0
+            -0.03 -0.08 0.08
+            -0.03 -0.05 0.08
+            -0.03 -0.03 0.06
+            0.03 -0.03 0
+            0.03 -0.08 0
+            0.03 -0.08 0.08
+            0.03 -0.05 0.08
+            0.03 -0.03 0.06"/>
   </asset>
   <default>
     <joint type="hinge" damping="1.0" armature="0.05"/>
@@ -79,10 +125,10 @@
     </body>
     <body name="hole" pos="0.6 0 -0.7">
       <site name="hole_bottom" pos="0 0 0" size="0.01" rgba="0 1 0 1"/>
-      <geom name="cube_px" class="cube" pos="0.055 0 0.04" size="0.025 0.08 0.04"/>
-      <geom name="cube_nx" class="cube" pos="-0.055 0 0.04" size="0.025 0.08 0.04"/>
-      <geom name="cube_py" class="cube" pos="0 0.055 0.04" size="0.03 0.025 0.04"/>
-      <geom name="cube_ny" class="cube" pos="0 -0.055 0.04" size="0.03 0.025 0.04"/>
+      <geom name="cube_px" class="cube" type="mesh" mesh="wall_px"/>
+      <geom name="cube_nx" class="cube" type="mesh" mesh="wall_nx"/>
+      <geom name="cube_py" class="cube" type="mesh" mesh="wall_py"/>
+      <geom name="cube_ny" class="cube" type="mesh" mesh="wall_ny"/>
       <geom name="cube_floor" class="cube" pos="0 0 -0.02" size="0.08 0.08 0.02"/>
     </body>
     <!-- Distractors: on the table around the cube's region, clear of the arm's path. -->
