@@ -24,7 +24,7 @@ DynamicsPrior = Literal["gmm", "none"]
 DynamicsSource = Literal["samples", "true_model"]
 GPSMethod = Literal["none", "badmm", "mdgps", "dgd"]
 Activation = Literal["relu", "softplus", "tanh"]
-NetworkKind = Literal["mlp", "full_state", "visuomotor"]
+NetworkKind = Literal["mlp", "state_and_target", "full_state", "visuomotor"]
 VisionHead = Literal["spatial_softmax", "softmax_fc", "fc", "maxpool_fc"]
 PolicyPrior = Literal["gmm", "none"]
 RolloutScenes = Literal["task", "random"]
@@ -115,7 +115,9 @@ class GPSConfig:
     #: The network: hidden layer sizes and their activation (relu, softplus, tanh).
     hidden: tuple[int, ...] = (40, 40)
     activation: Activation = "relu"
-    #: "mlp": on the state x; "full_state": an MLP on x with the end-effector points
+    #: "mlp": on the state x; "state_and_target": an MLP on x and the target's points
+    #: (for tasks whose target is no secret, as the octopus's); "full_state": an MLP on
+    #: x with the end-effector points
     #: relative to the target's (the target's pose in the observation: the full-state
     #: network of the visuomotor pipeline); "visuomotor": the spatial-softmax CNN on the
     #: robot's configuration and a camera image of image_size^2 pixels (ReLU; `hidden`

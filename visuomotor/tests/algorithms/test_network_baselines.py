@@ -111,3 +111,34 @@ def test_network_search_refuses_what_it_cannot_do():
     with pytest.raises(ConfigError, match=r"baseline\.policy = 'both' is not a choice "
                                           r"here\. Fix: use one of 'controller', 'network'"):
         config(method="cem", policy="both")
+
+
+@pytest.mark.parametrize("method", ["cem", "rwr"])
+def test_a_network_shown_the_target_acts_differently_at_each_target(method):
+    """`gps.network = 'state_and_target'` (the octopus rows of the comparison): the
+    network imitates both conditions' controllers from x and the target, so at one state
+    it acts differently for the two targets; a blind network cannot."""
+    from visuomotor import envs
+    from visuomotor.algorithms import make_algorithm
+    from visuomotor.config import from_dict
+
+    task = envs.make("octopus", horizon=5)
+    config = from_dict({
+        "name": method, "task": "octopus", "task_options": {"horizon": 5},
+        "algorithm": {"iterations": 2, "samples_per_condition": 3},
+        "dynamics": {"prior": "none"},
+        "initial_controller": {"stiffness": 0.0, "initial_variance": 0.1,
+                               "hold_torque": False},
+        "gps": {"network": "state_and_target", "hidden": [8], "activation": "softplus",
+                "train_steps": 20},
+        "baseline": {"method": method, "policy": "network"}})
+    algorithm = make_algorithm(config, task)
+    state = algorithm.initial_state()
+    for _ in range(2):  # iteration 0 imitates the controllers, iteration 1 is the method's
+        algorithm.iterate(state)
+    assert state.iteration == 2
+    x = np.zeros(task.dX)
+    actions = [np.asarray(state.policy.mean(np.concatenate([x, task.target(c)])[None]))
+               for c in (0, 1)]
+    assert state.policy.mean(np.zeros((1, task.dX + 3))).shape == (1, task.dU)
+    assert np.abs(actions[0] - actions[1]).max() > 1e-4

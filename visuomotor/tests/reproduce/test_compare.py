@@ -95,11 +95,21 @@ def test_the_reduced_grid_on_ray_then_the_rest_serially(tmp_path):
     assert network["metric"] == "policy_distance"
     spec = next(s for s in sweep_specs(comparison) if s.method.label == "RWR, network (5)"
                 and s.seed == 0)
-    assert network["curves"][0][-1][1] == pytest.approx(
-        sum(run_metrics(out / "runs", spec)[-1]["policy_distance"]) / 2)
+    last = run_metrics(out / "runs", spec)[-1]
+    assert network["curves"][0][-1][1] == pytest.approx(sum(last["policy_distance"]) / 2)
+    # how many targets the network reached alone, training and new, each seed
+    assert len(network["reached"]) == 2
+    assert network["reached"][0] == {
+        "train": sum(d < 0.1 for d in last["policy_distance"]), "train_of": 2,
+        "new": sum(d < 0.1 for d in last["policy_test_distance"]), "new_of": 2}
+    assert "GPS, GMM prior (5)" not in [label for label, m in summary["methods"].items()
+                                        if m["reached"]]
     for name in ("report.md", "results.json", "curves.png", "ilqg_tiny.json"):
         assert (out / name).stat().st_size > 0
-    assert "CEM (10)" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "CEM (10)" in report and "reached alone, training · new" in report
+    row = next(line for line in report.splitlines() if line.startswith("| RWR, network"))
+    assert row.count(" · ") == 2  # one per seed
     # again: every run is complete, nothing is trained twice
     lines = {p: p.read_text() for p in (out / "runs").rglob("metrics.jsonl")}
     again = run_comparisons([comparison], out, ray=False, progress=False)

@@ -57,7 +57,8 @@ class NetworkSearchState(TrainingState):
 
 
 class NetworkSearch(Learner):
-    """CEM or RWR (`[baseline] method`) on the `[gps]` full-state network."""
+    """CEM or RWR (`[baseline] method`) on the `[gps]` network (an MLP on the state, or on
+    the state and the target)."""
 
     STAGES = ("sampling", "weights", "fit", "evaluation")
 
@@ -67,9 +68,9 @@ class NetworkSearch(Learner):
             raise ValueError(f"baseline.policy = 'network' is for {' and '.join(METHODS)}, "
                              f"not baseline.method = {b.method!r}. Fix: use policy = "
                              "'controller' with it.")
-        if g.network != "mlp":
-            raise ValueError(f"baseline.policy = 'network' trains the full-state MLP, not "
-                             f"gps.network = {g.network!r}. Fix: network = 'mlp'.")
+        if g.network == "visuomotor":
+            raise ValueError("baseline.policy = 'network' trains an MLP, not gps.network = "
+                             "'visuomotor'. Fix: network = 'mlp' or 'state_and_target'.")
         if config.sampling.workers:
             raise ValueError("baseline.policy = 'network' samples in this process. Fix: "
                              "sampling.workers = 0 (visuomotor compare --ray runs whole "
@@ -86,8 +87,9 @@ class NetworkSearch(Learner):
 
     def initial_state(self) -> NetworkSearchState:
         g = self.config.gps
-        policy = GaussianPolicy.mlp(self.task.dX, self.task.dU, tuple(g.hidden),
-                                    activation=g.activation, seed=self.config.seed)
+        policy = GaussianPolicy.mlp(self.inputs.size(self.task.dX), self.task.dU,
+                                    tuple(g.hidden), activation=g.activation,
+                                    seed=self.config.seed)
         return NetworkSearchState(**vars(super().initial_state()), policy=policy)
 
     def iterate(self, state: NetworkSearchState) -> dict[str, Any]:
@@ -111,9 +113,10 @@ class NetworkSearch(Learner):
         keys = jax.random.split(key, self.task.num_conditions)
         batches = [self.sample(c, cs.controller, keys[c], timed)
                    for c, cs in enumerate(state.conditions)]
-        states = [batch.x for batch in batches]  # the full-state network sees x itself
-        pairs = gps.controller_pairs([cs.controller for cs in state.conditions], states,
-                                     states)
+        pairs = gps.controller_pairs([cs.controller for cs in state.conditions],
+                                     [batch.x for batch in batches],
+                                     [self._observations(c, batch)
+                                      for c, batch in enumerate(batches)])
         timed("fit", fit, state.policy, *pairs, self.training)
         state.policy.cov.set_value(covariance_from_precisions(pairs[2]))
         if self.method == "cem":
@@ -130,7 +133,7 @@ class NetworkSearch(Learner):
             updates.set_flat_parameters(state.policy, theta, unravel)
             for c in range(self.task.num_conditions):
                 rollouts[c].append(timed("sampling", gps.network_rollout, state.policy,
-                                         self.agent, c, self.inputs))
+                                         self.agent, c, self.inputs, self._target_of(c)))
         batches = [SampleBatch.from_rollouts(r) for r in rollouts]
         totals = sum(np.asarray(self.batch_step_costs(c, batch)).sum(axis=1)
                      for c, batch in enumerate(batches))
@@ -149,14 +152,23 @@ class NetworkSearch(Learner):
                                        self.task.dU, cfg.noise_sigma)
             batch = SampleBatch.from_rollouts([
                 timed("sampling", gps.network_rollout, state.policy, self.agent, c,
-                      self.inputs, lambda obs: None, None, noise) for noise in noises])
+                      self.inputs, self._target_of(c), None, noise) for noise in noises])
             to_go = rules.cost_to_go(np.asarray(self.batch_step_costs(c, batch)))
             w = timed("weights", rules.rwr_weights, to_go, b.temperature)
             batches.append(batch)
-            obs.append(batch.x.reshape(-1, self.task.dX))
+            o = self._observations(c, batch)
+            obs.append(o.reshape(-1, o.shape[-1]))
             actions.append(batch.u.reshape(-1, self.task.dU))
             weights.append(w.reshape(-1))
         timed("fit", updates.weighted_regression, state.policy, np.concatenate(obs),
               np.concatenate(actions), np.concatenate(weights), self.training, b.ridge,
               b.min_variance)
         return batches
+
+    def _target_of(self, condition: int):
+        """What the network is told of condition's target at every step (None: nothing)."""
+        target = self.inputs.target(self.task, condition)
+        return lambda obs: target
+
+    def _observations(self, condition: int, batch: SampleBatch) -> np.ndarray:
+        return self.inputs.of_batch(batch, self.inputs.target(self.task, condition))

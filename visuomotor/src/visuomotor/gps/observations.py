@@ -2,6 +2,9 @@
 and the dynamics see.
 
 - State (the paper's simulated comparisons): o = x.
+- State and target (the prior-methods comparison on tasks whose target is not hidden,
+  such as the octopus's two targets): o = [x; the target's points], so a network shared
+  by every condition knows which one it is in.
 - Full state with the target (the full-state network of the visuomotor pipeline's
   controller pretraining, Section 5.2): o = x with the end-effector points taken
   relative to the target's points, so the network knows where the target is (the
@@ -34,11 +37,13 @@ class PolicyInputs:
 
     With `target_points` > 0 (and no image): o = x, its coordinates
     [config_dim, config_dim + target_points) (the ee points) minus the target's points.
+    With `appended_target` > 0: o = [x; the target's first `appended_target` numbers].
     """
 
     config_dim: int | None = None
     image_size: int | None = None
     target_points: int = 0
+    appended_target: int = 0
 
     @property
     def visual(self) -> bool:
@@ -46,12 +51,20 @@ class PolicyInputs:
 
     @property
     def needs_target(self) -> bool:
-        return self.target_points > 0
+        return self.target_points > 0 or self.appended_target > 0
+
+    @property
+    def _target_size(self) -> int:
+        return self.target_points or self.appended_target
+
+    def size(self, state_dim: int) -> int:
+        """o's length for states of `state_dim` (networks without images)."""
+        return state_dim + self.appended_target
 
     def target(self, task, condition: int) -> np.ndarray | None:
         """The true target points of `task`'s condition as this network sees them (None
         where it does not)."""
-        return task.target(condition)[:self.target_points] if self.needs_target else None
+        return task.target(condition)[:self._target_size] if self.needs_target else None
 
     def of_batch(self, batch: SampleBatch, target: np.ndarray | None = None) -> np.ndarray:
         """o of every step of every sample: (N, T, dO), float32 for images; `target`
@@ -68,6 +81,11 @@ class PolicyInputs:
             missing: str) -> np.ndarray:
         """o of states x (..., dX) with their images (..., S, S, 3)."""
         if self.needs_target:
+            self._check(target)
+            if self.appended_target:
+                x = np.asarray(x, dtype=np.float64)
+                shown = np.broadcast_to(target, (*x.shape[:-1], self.appended_target))
+                return np.concatenate([x, shown], axis=-1)
             return self._relative(x, target)
         if not self.visual:
             return x
@@ -77,11 +95,15 @@ class PolicyInputs:
         return np.concatenate([np.asarray(x[..., :self.config_dim], np.float32),
                                flat.astype(np.float32)], axis=-1)
 
-    def _relative(self, x: np.ndarray, target: np.ndarray | None) -> np.ndarray:
-        if target is None or np.shape(target) != (self.target_points,):
-            raise ValueError(f"this network sees the end-effector points relative to the "
-                             f"target: pass the target's {self.target_points} coordinates, "
-                             f"not {None if target is None else np.shape(target)}")
+    def _check(self, target: np.ndarray | None) -> None:
+        if target is None or np.shape(target) != (self._target_size,):
+            sees = ("the target's points beside the state" if self.appended_target else
+                    "the end-effector points relative to the target")
+            raise ValueError(f"this network sees {sees}: pass the target's "
+                             f"{self._target_size} coordinates, not "
+                             f"{None if target is None else np.shape(target)}")
+
+    def _relative(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
         o = np.array(x, dtype=np.float64, copy=True)
         o[..., self.config_dim:self.config_dim + self.target_points] -= target
         return o
@@ -99,6 +121,14 @@ def _full_state(gps, task) -> PolicyInputs:
     return PolicyInputs(config_dim=2 * task.nq, target_points=3 * task.num_points)
 
 
+def _state_and_target(gps, task) -> PolicyInputs:
+    if task.goal != "reach" or task.hole_body is None:
+        raise ValueError(f"gps.network = 'state_and_target' shows the network its target; "
+                         f"{task.name!r} has none (a {task.goal} task). Fix: use network = "
+                         f"'mlp'.")
+    return PolicyInputs(appended_target=3 * task.num_points)
+
+
 def _visuomotor(gps, task) -> PolicyInputs:
     # The paper's configuration (Section 5.1): joint angles and velocities, and where
     # the task's state has them, the end effector's points and their velocities (32-D
@@ -108,7 +138,8 @@ def _visuomotor(gps, task) -> PolicyInputs:
 
 
 #: What each `[gps] network` sees, by name (`config.NetworkKind` lists the same names).
-NETWORKS = {"mlp": _state, "full_state": _full_state, "visuomotor": _visuomotor}
+NETWORKS = {"mlp": _state, "state_and_target": _state_and_target, "full_state": _full_state,
+            "visuomotor": _visuomotor}
 
 
 def policy_inputs(gps, task) -> PolicyInputs:

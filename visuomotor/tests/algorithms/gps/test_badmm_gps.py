@@ -232,3 +232,29 @@ def test_the_step_size_follows_the_trajectory_steps_objective_with_the_policy_kl
                                                multipliers[c], rule.min_step_mult,
                                                rule.max_step_mult))
         assert second["step_mult"][c] == pytest.approx(expected)
+
+
+def test_badmm_gps_shows_a_state_and_target_network_each_conditions_target():
+    """`gps.network = 'state_and_target'` on the octopus (two targets, one network): the
+    policy step trains on x and the target, so at one state the network acts
+    differently for the two targets."""
+    from visuomotor import envs
+    from visuomotor.algorithms import make_algorithm
+
+    task = envs.make("octopus", horizon=8)
+    config = from_dict({
+        "name": "octo", "task": "octopus", "task_options": {"horizon": 8},
+        "algorithm": {"iterations": 1, "samples_per_condition": 4},
+        "dynamics": {"prior": "none"},
+        "initial_controller": {"stiffness": 0.0, "initial_variance": 0.1,
+                               "hold_torque": False},
+        "gps": {"method": "badmm", "network": "state_and_target", "hidden": [8],
+                "activation": "softplus", "train_steps": 20, "policy_prior": "none"}})
+    algorithm = make_algorithm(config, task)
+    state = algorithm.initial_state()
+    metrics = algorithm.iterate(state)
+    assert len(metrics["policy_distance"]) == 2 and np.all(np.isfinite(metrics["kl_to_policy"]))
+    x = np.zeros(task.dX)
+    actions = [np.asarray(state.policy.mean(np.concatenate([x, task.target(c)])[None]))
+               for c in (0, 1)]
+    assert np.abs(actions[0] - actions[1]).max() > 1e-4

@@ -134,8 +134,9 @@ class GuidedPolicySearch(Learner):
             if g.pretrained_vision:
                 load_pretrained_vision(policy, g.pretrained_vision)
         else:
-            policy = GaussianPolicy.mlp(self.task.dX, self.task.dU, tuple(g.hidden),
-                                        activation=g.activation, seed=self.config.seed)
+            policy = GaussianPolicy.mlp(self.inputs.size(self.task.dX), self.task.dU,
+                                        tuple(g.hidden), activation=g.activation,
+                                        seed=self.config.seed)
         # The mixture settings are the dynamics prior's ([dynamics]).
         priors = [None if g.policy_prior == "none" else gps.PolicyPrior(
             **d.mixture_settings(), seed=self.config.seed * 1000 + 500 + c)

@@ -26,10 +26,12 @@ def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
         metrics, metric = run_metrics(runs_dir, spec), spec.method.metric
         entry = methods.setdefault(spec.method.label, {
             "setting": spec.setting_label, "metric": metric, "seeds": [], "final_distance": [],
-            "wall_time": [], "seconds_per_iteration": [], "curves": [],
+            "wall_time": [], "seconds_per_iteration": [], "curves": [], "reached": [],
             "samples_per_iteration": spec.config.algorithm.samples_per_condition})
         if not metrics:
             continue
+        if metric == "policy_distance":
+            entry["reached"].append(_reached(spec.config, metrics[-1]))
         conditions = len(metrics[0]["distance"])
         entry["seeds"].append(spec.seed)
         entry["final_distance"].append(final_distance(metrics, metric))
@@ -53,6 +55,26 @@ def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
                            "chosen": setting == best[m.slug]})
     return {"title": comparison.title, "task": comparison.task, "methods": methods,
             "sweeps": sweeps}
+
+
+def _reached(config, last: dict[str, Any]) -> dict[str, int]:
+    """How many training and held-out targets the network alone reached (within the
+    task's success threshold) at the last iteration: the paper's Figure 5 question of
+    the blind peg, does a network find the new holes too."""
+    from visuomotor import envs
+
+    threshold = envs.make(config.task, **config.task_options).success_threshold
+    train = np.asarray(last["policy_distance"])
+    new = np.asarray(last.get("policy_test_distance", []))
+    return {"train": int(np.sum(train < threshold)), "train_of": len(train),
+            "new": int(np.sum(new < threshold)), "new_of": len(new)}
+
+
+def _reached_text(reached: list[dict[str, int]]) -> str:
+    if not reached:
+        return "—"
+    return ", ".join(f"{r['train']}/{r['train_of']} · {r['new']}/{r['new_of']}"
+                     for r in reached)
 
 
 def write_report(comparisons: list[Comparison], out: Path, references: dict[str, Any],
@@ -94,19 +116,20 @@ def _markdown(results: dict[str, Any]) -> str:
     for name, s in results["comparisons"].items():
         lines += [f"## {s['title']} (`{name}`, task {s['task']})", "",
                   "| method | setting | measured on | samples per iteration | final distance "
-                  "(mean ± sd over seeds) | seeds | total samples | wall time per run | "
-                  "per iteration |",
-                  "| --- | --- | --- | ---: | --- | ---: | ---: | ---: | ---: |"]
+                  "(mean ± sd over seeds) | reached alone, training · new (each seed) | "
+                  "seeds | total samples | wall time per run | per iteration |",
+                  "| --- | --- | --- | ---: | --- | --- | ---: | ---: | ---: | ---: |"]
         for label, m in s["methods"].items():
             wall = f"{np.mean(m['wall_time']):.0f} s" if m["wall_time"] else "—"
             per = f"{np.mean(m['seconds_per_iteration']):.1f} s" if m["wall_time"] else "—"
             lines.append(f"| {label} | {m['setting']} | {MEASURED_ON[m['metric']]} | "
                          f"{m['samples_per_iteration']} | "
-                         f"{_mean_sd(m['final_distance'])} | {len(m['seeds'])} | "
+                         f"{_mean_sd(m['final_distance'])} | "
+                         f"{_reached_text(m.get('reached', []))} | {len(m['seeds'])} | "
                          f"{m.get('total_samples', '—')} | {wall} | {per} |")
         if "ilqg" in s:
             lines.append(f"| iLQG, true model | — | its controllers | — | "
-                         f"{s['ilqg']['final_distance']:.3f} "
+                         f"{s['ilqg']['final_distance']:.3f} | — "
                          f"| — | {s['ilqg']['rollouts']} noise-free | — | — |")
         if s["sweeps"]:
             lines += ["", "Sweeps (final distance, mean over the sweep seeds; * chosen):", "",
