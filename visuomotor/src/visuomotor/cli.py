@@ -187,8 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
         "pseudo-samples, PILCO), each with the free parameters to sweep. Every setting "
         "runs on the sweep seeds, each method's best setting (lowest final distance) on "
         "every seed, then iLQG with the true model once per task. Writes report.md (final "
-        "distances, wall time per run and per iteration, the sweeps), results.json and "
-        "curves.png (distance vs total samples, mean and range over seeds) under --out, "
+        "distances, targets the networks reached alone, wall time per run and per "
+        "iteration, the sweeps), results.json, "
+        "figure4_controllers.png and figure5_networks.png (distance vs total samples, mean "
+        "and range over seeds; the networks alone on training and new targets) under --out, "
         "the runs under --out/runs/. Finished runs are skipped and interrupted ones "
         "resumed: run the same command again to continue a grid.",
         epilog="examples (from the repository root):\n"
@@ -432,7 +434,8 @@ def _compare(args: argparse.Namespace) -> int:
     results = run_comparisons(comparisons, args.out, ray=args.ray, workers=args.workers,
                               ray_address=args.ray_address, progress=not args.quiet)
     print((args.out / "report.md").read_text(), end="")
-    print(f"wrote {args.out}/report.md, results.json, curves.png ({results['seconds']:.0f} s)")
+    print(f"wrote {args.out}/report.md, results.json, figure4_controllers.png, "
+          f"figure5_networks.png ({results['seconds']:.0f} s)")
     return EXIT_OK
 
 

@@ -104,7 +104,10 @@ def test_the_reduced_grid_on_ray_then_the_rest_serially(tmp_path):
         "new": sum(d < 0.1 for d in last["policy_test_distance"]), "new_of": 2}
     assert "GPS, GMM prior (5)" not in [label for label, m in summary["methods"].items()
                                         if m["reached"]]
-    for name in ("report.md", "results.json", "curves.png", "ilqg_tiny.json"):
+    assert len(network["test_curves"]) == 2 and network["test_curves"][0][-1][1] == \
+        pytest.approx(sum(last["policy_test_distance"]) / 2)
+    for name in ("report.md", "results.json", "figure4_controllers.png",
+                 "figure5_networks.png", "ilqg_tiny.json"):
         assert (out / name).stat().st_size > 0
     report = (out / "report.md").read_text()
     assert "CEM (10)" in report and "reached alone, training · new" in report

@@ -1,5 +1,7 @@
 """The comparison's report: curves per task, the table of final values and wall times,
-the sweeps, as results.json, report.md and curves.png."""
+the sweeps, as results.json, report.md, figure4_controllers.png (the methods on
+controllers, the paper's Figure 4) and figure5_networks.png (the methods on networks,
+measured alone on the training and the held-out targets: Figure 5)."""
 
 from __future__ import annotations
 
@@ -27,11 +29,16 @@ def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
         entry = methods.setdefault(spec.method.label, {
             "setting": spec.setting_label, "metric": metric, "seeds": [], "final_distance": [],
             "wall_time": [], "seconds_per_iteration": [], "curves": [], "reached": [],
+            "test_curves": [],
             "samples_per_iteration": spec.config.algorithm.samples_per_condition})
         if not metrics:
             continue
         if metric == "policy_distance":
             entry["reached"].append(_reached(spec.config, metrics[-1]))
+            if metrics[-1].get("policy_test_distance"):
+                entry["test_curves"].append([
+                    [m["samples_per_condition"] * len(m["distance"]),
+                     float(np.mean(m["policy_test_distance"]))] for m in metrics])
         conditions = len(metrics[0]["distance"])
         entry["seeds"].append(spec.seed)
         entry["final_distance"].append(final_distance(metrics, metric))
@@ -95,7 +102,8 @@ def write_report(comparisons: list[Comparison], out: Path, references: dict[str,
         results["comparisons"][c.name] = summary
     (out / "results.json").write_text(json.dumps(results, indent=2))
     (out / "report.md").write_text(_markdown(results))
-    plot_curves(results, out / "curves.png")
+    plot_curves(results, out / "figure4_controllers.png", networks=False)
+    plot_curves(results, out / "figure5_networks.png", networks=True)
     return results
 
 
@@ -140,39 +148,56 @@ def _markdown(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def plot_curves(results: dict[str, Any], path: Path) -> None:
-    """One panel per comparison: each method's best setting, distance vs total samples,
-    mean over seeds with the range shaded (dash-dotted: a network alone); iLQG's line
-    dashed. Colours from tab20, its ten dark shades first: a grid has up to 14 methods
-    and the default cycle of 10 would give two of them one colour."""
+def plot_curves(results: dict[str, Any], path: Path, *, networks: bool) -> None:
+    """One panel per comparison, distance vs total samples, mean over seeds with the
+    range shaded: the methods on controllers with iLQG's line dashed (`networks` False,
+    Figure 4), or the methods on networks, each network alone on the training targets
+    (solid) and the held-out ones (dotted; Figure 5). Comparisons without a method of
+    the kind get no panel. Colours from tab20, its ten dark shades first: a grid has up
+    to 14 methods and the default cycle of 10 would give two of them one colour."""
     from visuomotor.viz import _pyplot
 
     plt = _pyplot()
-    items = list(results["comparisons"].items())
-    fig, axes = plt.subplots(1, len(items), figsize=(5.5 * len(items), 4.2), squeeze=False)
+    kind = "policy_distance" if networks else "distance"
+    items = [s for s in results["comparisons"].values()
+             if any(m["metric"] == kind for m in s["methods"].values())]
+    fig, axes = plt.subplots(1, max(len(items), 1), figsize=(5.5 * max(len(items), 1), 4.2),
+                             squeeze=False)
     tab20 = plt.get_cmap("tab20").colors
     colours = tab20[0::2] + tab20[1::2]
-    for ax, s in zip(axes[0], [s for _, s in items], strict=True):
+    for ax, s in zip(axes[0], items, strict=False):
         for index, (label, m) in enumerate(s["methods"].items()):
-            if not m["curves"]:
+            if m["metric"] != kind or not m["curves"]:
                 continue
-            length = min(len(c) for c in m["curves"])
-            curves = np.array([c[:length] for c in m["curves"]])  # (seeds, iterations, 2)
-            xs, ys = curves[0, :, 0], curves[:, :, 1]
             colour = colours[index % len(colours)]
-            ax.plot(xs, ys.mean(0), lw=2, label=label, color=colour,
-                    ls="-." if m["metric"] == "policy_distance" else "-")
-            ax.fill_between(xs, ys.min(0), ys.max(0), color=colour, alpha=0.15)
-        if "ilqg" in s:
+            _band(ax, m["curves"], colour, label + (", training" if networks else ""), "-")
+            if networks and m.get("test_curves"):
+                _band(ax, m["test_curves"], colour, label + ", new", ":")
+        if "ilqg" in s and not networks:
             ax.axhline(s["ilqg"]["final_distance"], ls="--", color="k", lw=1,
                        label="iLQG, true model")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("total samples")
-        ax.set_ylabel("final distance (m)")
+        ax.set_ylabel("distance of the network alone (m)" if networks
+                      else "final distance (m)")
         ax.set_title(s["title"])
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
+    if not items:
+        axes[0, 0].set_axis_off()
+        axes[0, 0].text(0.5, 0.5, f"no method on {'networks' if networks else 'controllers'}",
+                        ha="center", va="center")
+    fig.suptitle("Figure 5: networks" if networks else "Figure 4: controllers")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _band(ax, curves: list, colour, label: str, style: str) -> None:
+    """Mean over seeds of curves [(samples, value)...], the range shaded."""
+    length = min(len(c) for c in curves)
+    points = np.array([c[:length] for c in curves])  # (seeds, iterations, 2)
+    xs, ys = points[0, :, 0], points[:, :, 1]
+    ax.plot(xs, ys.mean(0), lw=2, label=label, color=colour, ls=style)
+    ax.fill_between(xs, ys.min(0), ys.max(0), color=colour, alpha=0.15)
