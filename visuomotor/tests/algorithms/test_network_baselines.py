@@ -69,20 +69,26 @@ def test_weighted_regression_follows_the_weighted_samples():
         weighted_regression(policy, o, u, -w, settings)
 
 
-@pytest.mark.parametrize("method", ["cem", "rwr"])
-@pytest.mark.slow
-def test_each_network_method_lowers_the_octopus_cost(method, tmp_path):
+def _octopus(method: str, *, horizon: int, iterations: int, samples: int, gps: dict):
+    """`method` on a network of the octopus from rest, relaxed, without a prior."""
     from visuomotor.config import from_dict
-    from visuomotor.train import train
 
-    config = from_dict({
-        "name": method, "task": "octopus", "task_options": {"horizon": 20},
-        "algorithm": {"iterations": 5, "samples_per_condition": 10},
+    return from_dict({
+        "name": method, "task": "octopus", "task_options": {"horizon": horizon},
+        "algorithm": {"iterations": iterations, "samples_per_condition": samples},
         "dynamics": {"prior": "none"},
         "initial_controller": {"stiffness": 0.0, "initial_variance": 0.1,
                                "hold_torque": False},
-        "gps": {"hidden": [20], "activation": "softplus", "train_steps": 300},
-        "baseline": {"method": method, "policy": "network"}})
+        "gps": gps, "baseline": {"method": method, "policy": "network"}})
+
+
+@pytest.mark.parametrize("method", ["cem", "rwr"])
+@pytest.mark.slow
+def test_each_network_method_lowers_the_octopus_cost(method, tmp_path):
+    from visuomotor.train import train
+
+    config = _octopus(method, horizon=20, iterations=5, samples=10,
+                      gps={"hidden": [20], "activation": "softplus", "train_steps": 300})
     run = train(config, tmp_path, progress=False, video=False)
     metrics = run.metrics()
     assert [m["samples_per_condition"] for m in metrics] == [10, 20, 30, 40, 50]
@@ -120,18 +126,11 @@ def test_a_network_shown_the_target_acts_differently_at_each_target(method):
     it acts differently for the two targets; a blind network cannot."""
     from visuomotor import envs
     from visuomotor.algorithms import make_algorithm
-    from visuomotor.config import from_dict
 
     task = envs.make("octopus", horizon=5)
-    config = from_dict({
-        "name": method, "task": "octopus", "task_options": {"horizon": 5},
-        "algorithm": {"iterations": 2, "samples_per_condition": 3},
-        "dynamics": {"prior": "none"},
-        "initial_controller": {"stiffness": 0.0, "initial_variance": 0.1,
-                               "hold_torque": False},
-        "gps": {"network": "state_and_target", "hidden": [8], "activation": "softplus",
-                "train_steps": 20},
-        "baseline": {"method": method, "policy": "network"}})
+    config = _octopus(method, horizon=5, iterations=2, samples=3,
+                      gps={"network": "state_and_target", "hidden": [8],
+                           "activation": "softplus", "train_steps": 20})
     algorithm = make_algorithm(config, task)
     state = algorithm.initial_state()
     for _ in range(2):  # iteration 0 imitates the controllers, iteration 1 is the method's
