@@ -111,6 +111,10 @@ def test_the_reduced_grid_on_ray_then_the_rest_serially(tmp_path):
         assert (out / name).stat().st_size > 0
     report = (out / "report.md").read_text()
     assert "CEM (10)" in report and "reached alone, training · new" in report
+    # the paper's findings, decided on this grid (octopus: GPS lowest at equal samples)
+    assert [(f["task"], f["finding"]) for f in results["findings"]] == [
+        ("octopus", "GPS with the GMM prior lowest at equal samples")]
+    assert "## The paper's findings" in report
     row = next(line for line in report.splitlines() if line.startswith("| RWR, network"))
     assert row.count(" · ") == 2  # one per seed
     # again: every run is complete, nothing is trained twice

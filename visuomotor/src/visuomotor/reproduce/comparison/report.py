@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from visuomotor.reproduce.comparison.findings import findings, findings_markdown
 from visuomotor.reproduce.comparison.spec import (
     Comparison,
     best_settings,
@@ -30,7 +31,10 @@ def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
             "setting": spec.setting_label, "metric": metric, "seeds": [], "final_distance": [],
             "wall_time": [], "seconds_per_iteration": [], "curves": [], "reached": [],
             "test_curves": [],
-            "samples_per_iteration": spec.config.algorithm.samples_per_condition})
+            "samples_per_iteration": spec.config.algorithm.samples_per_condition,
+            "method": "gps" if spec.config.baseline.method == "none"
+            else spec.config.baseline.method,
+            "prior": spec.config.dynamics.prior})
         if not metrics:
             continue
         if metric == "policy_distance":
@@ -100,6 +104,7 @@ def write_report(comparisons: list[Comparison], out: Path, references: dict[str,
             summary["ilqg"] = {"final_distance": ref["mean_final_distance"],
                                "rollouts": ref.get("rollouts_total")}
         results["comparisons"][c.name] = summary
+    results["findings"] = findings(results)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     (out / "report.md").write_text(_markdown(results))
     plot_curves(results, out / "figure4_controllers.png", networks=False)
@@ -145,7 +150,7 @@ def _markdown(results: dict[str, Any]) -> str:
             lines += [f"| {w['method']} | {w['setting']}{' *' if w['chosen'] else ''} | "
                       f"{w['final_distance']:.3f} |" for w in s["sweeps"]]
         lines.append("")
-    return "\n".join(lines)
+    return "\n".join(lines + findings_markdown(results.get("findings", [])))
 
 
 def plot_curves(results: dict[str, Any], path: Path, *, networks: bool) -> None:
