@@ -79,7 +79,7 @@ def main() -> None:
         inserted = int(np.sum(np.linalg.norm(batch.ee[:, -1, :3] - bottom, axis=-1)
                               < task.success_threshold))
         states.append(batch.x)
-        observations.append(inputs.of_batch(batch, inputs.target(task, c)))
+        observations.append(inputs.of_condition(batch, task, c))
         print(f"condition {c}: {inserted}/{args.samples} noisy rollouts inserted")
     print(f"sampling: {time.perf_counter() - start:.0f} s")
     policy = fit_network(args, task, controllers, states, observations)
@@ -89,10 +89,10 @@ def main() -> None:
               f"{int(np.sum(np.asarray(d) < task.success_threshold))}/9")
         for c in range(task.num_conditions):
             out = SampleBatch.from_rollouts([network_rollout(
-                policy, agent, c, inputs, lambda obs, c=c: inputs.target(task, c))])
+                policy, agent, c, inputs, inputs.true_target_of(task, c))])
             states[c] = np.concatenate([states[c], out.x])
             observations[c] = np.concatenate(
-                [observations[c], inputs.of_batch(out, inputs.target(task, c))])
+                [observations[c], inputs.of_condition(out, task, c)])
         policy = fit_network(args, task, controllers, states, observations)
     test_task = task.test_split()
     metrics = network_evaluation(policy, inputs, task, agent, test_task, make_agent(test_task))
@@ -131,7 +131,7 @@ def trace(task, agent, controller, policy, inputs, c) -> None:
     controller's mean and under the network, and the network's action error against
     the controller's mean action at the network's own states."""
     mean = rollout(agent, controller_policy(controller, np.zeros(controller.k.shape)), c)
-    net = network_rollout(policy, agent, c, inputs, lambda obs: inputs.target(task, c))
+    net = network_rollout(policy, agent, c, inputs, inputs.true_target_of(task, c))
     bottom = task.hole_bottom(c)
     K, k = np.asarray(controller.K), np.asarray(controller.k)
     print(f"condition {c}:   t  controller mean tip (cm)   network tip (cm)   "

@@ -115,7 +115,7 @@ class NetworkSearch(Learner):
                    for c, cs in enumerate(state.conditions)]
         pairs = gps.controller_pairs([cs.controller for cs in state.conditions],
                                      [batch.x for batch in batches],
-                                     [self._observations(c, batch)
+                                     [self.inputs.of_condition(batch, self.task, c)
                                       for c, batch in enumerate(batches)])
         timed("fit", fit, state.policy, *pairs, self.training)
         state.policy.cov.set_value(covariance_from_precisions(pairs[2]))
@@ -133,7 +133,8 @@ class NetworkSearch(Learner):
             updates.set_flat_parameters(state.policy, theta, unravel)
             for c in range(self.task.num_conditions):
                 rollouts[c].append(timed("sampling", gps.network_rollout, state.policy,
-                                         self.agent, c, self.inputs, self._target_of(c)))
+                                         self.agent, c, self.inputs,
+                                         self.inputs.true_target_of(self.task, c)))
         batches = [SampleBatch.from_rollouts(r) for r in rollouts]
         totals = sum(np.asarray(self.batch_step_costs(c, batch)).sum(axis=1)
                      for c, batch in enumerate(batches))
@@ -152,11 +153,12 @@ class NetworkSearch(Learner):
                                        self.task.dU, cfg.noise_sigma)
             batch = SampleBatch.from_rollouts([
                 timed("sampling", gps.network_rollout, state.policy, self.agent, c,
-                      self.inputs, self._target_of(c), None, noise) for noise in noises])
+                      self.inputs, self.inputs.true_target_of(self.task, c), None, noise)
+                for noise in noises])
             to_go = rules.cost_to_go(np.asarray(self.batch_step_costs(c, batch)))
             w = timed("weights", rules.rwr_weights, to_go, b.temperature)
             batches.append(batch)
-            o = self._observations(c, batch)
+            o = self.inputs.of_condition(batch, self.task, c)
             obs.append(o.reshape(-1, o.shape[-1]))
             actions.append(batch.u.reshape(-1, self.task.dU))
             weights.append(w.reshape(-1))
@@ -164,11 +166,3 @@ class NetworkSearch(Learner):
               np.concatenate(actions), np.concatenate(weights), self.training, b.ridge,
               b.min_variance)
         return batches
-
-    def _target_of(self, condition: int):
-        """What the network is told of condition's target at every step (None: nothing)."""
-        target = self.inputs.target(self.task, condition)
-        return lambda obs: target
-
-    def _observations(self, condition: int, batch: SampleBatch) -> np.ndarray:
-        return self.inputs.of_batch(batch, self.inputs.target(self.task, condition))

@@ -23,6 +23,7 @@ visuomotor run carries its images.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,16 @@ class PolicyInputs:
         """The true target points of `task`'s condition as this network sees them (None
         where it does not)."""
         return task.target(condition)[:self._target_size] if self.needs_target else None
+
+    def true_target_of(self, task, condition: int) -> Callable[[Observation], np.ndarray | None]:
+        """`target_of(obs)` for a rollout of `task`'s condition: its true target, at every
+        step (what `network_rollout` shows the network in training)."""
+        target = self.target(task, condition)
+        return lambda obs: target
+
+    def of_condition(self, batch: SampleBatch, task, condition: int) -> np.ndarray:
+        """`of_batch` of samples of `task`'s condition, shown its true target."""
+        return self.of_batch(batch, self.target(task, condition))
 
     def of_batch(self, batch: SampleBatch, target: np.ndarray | None = None) -> np.ndarray:
         """o of every step of every sample: (N, T, dO), float32 for images; `target`

@@ -50,10 +50,7 @@ def network_alone(policy, agent, condition: int, inputs: PolicyInputs, task,
     task); a full-state network sees the condition's true target unless `target_of`
     says otherwise."""
     if target_of is None:
-        target = inputs.target(task, condition)
-
-        def target_of(obs):
-            return target
+        target_of = inputs.true_target_of(task, condition)
     out = network_rollout(policy, agent, condition, inputs, target_of)
     return Observation(x=out.X[-1], ee=out.EE[-1], ee_jac=out.EE_JAC[-1],
                        condition=condition)

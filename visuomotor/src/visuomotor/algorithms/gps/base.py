@@ -200,7 +200,7 @@ class GuidedPolicySearch(Learner):
 
     def _observe(self, state: GPSState, c: int, fit_c: ConditionFit) -> None:
         """The network's observations of condition c's samples, added to its prior."""
-        observations = self.inputs.of_batch(fit_c.batch, self.inputs.target(self.task, c))
+        observations = self.inputs.of_condition(fit_c.batch, self.task, c)
         self._observations[c] = jnp.asarray(observations)
         if state.policy_priors[c] is not None:
             state.policy_priors[c].add(fit_c.batch.x, observations)

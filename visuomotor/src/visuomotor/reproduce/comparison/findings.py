@@ -20,6 +20,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 GOAL = {"swimmer": 2.0}  # metres to cover (the task's goal_distance)
 
 
@@ -52,11 +54,18 @@ def _gps_with_prior(methods: dict[str, Any]) -> str | None:
     return min(rows)[1] if rows else None
 
 
+def seed_curves(curves: list) -> np.ndarray:
+    """Each seed's curve [(total samples, value)...], cut to the shortest: (seeds,
+    iterations, 2)."""
+    length = min(len(c) for c in curves)
+    return np.array([c[:length] for c in curves], dtype=float)
+
+
 def _mean_curve(m: dict[str, Any]) -> list[tuple[float, float]]:
     """The mean over seeds of a method's curve [(total samples, distance)]."""
-    length = min(len(c) for c in m["curves"])
-    return [(m["curves"][0][i][0], sum(c[i][1] for c in m["curves"]) / len(m["curves"]))
-            for i in range(length)]
+    points = seed_curves(m["curves"])
+    return [(float(n), float(d)) for n, d in zip(points[0, :, 0], points[:, :, 1].mean(0),
+                                                 strict=True)]
 
 
 def _at_most(curve: list[tuple[float, float]], samples: float) -> tuple[float, float]:

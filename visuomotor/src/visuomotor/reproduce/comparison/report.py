@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from visuomotor.reproduce.comparison.findings import findings, findings_markdown
+from visuomotor.reproduce.comparison.findings import findings, findings_markdown, seed_curves
 from visuomotor.reproduce.comparison.spec import (
     Comparison,
     best_settings,
@@ -40,17 +40,14 @@ def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
         if metric == "policy_distance":
             entry["reached"].append(_reached(spec.config, metrics[-1]))
             if metrics[-1].get("policy_test_distance"):
-                entry["test_curves"].append([
-                    [m["samples_per_condition"] * len(m["distance"]),
-                     float(np.mean(m["policy_test_distance"]))] for m in metrics])
+                entry["test_curves"].append(_curve(metrics, "policy_test_distance"))
         conditions = len(metrics[0]["distance"])
         entry["seeds"].append(spec.seed)
         entry["final_distance"].append(final_distance(metrics, metric))
         entry["wall_time"].append(metrics[-1]["wall_time"])
         entry["seconds_per_iteration"].append(metrics[-1]["wall_time"] / len(metrics))
         entry["total_samples"] = metrics[-1]["samples_per_condition"] * conditions
-        entry["curves"].append([[m["samples_per_condition"] * conditions,
-                                 float(np.mean(m[metric]))] for m in metrics])
+        entry["curves"].append(_curve(metrics, metric))
     sweeps = []
     best = best_settings(comparison, runs_dir)
     by_setting: dict[tuple[str, str], list[float]] = {}
@@ -66,6 +63,13 @@ def _summary(comparison: Comparison, runs_dir: Path) -> dict[str, Any]:
                            "chosen": setting == best[m.slug]})
     return {"title": comparison.title, "task": comparison.task, "methods": methods,
             "sweeps": sweeps}
+
+
+def _curve(metrics: list[dict[str, Any]], key: str) -> list[list[float]]:
+    """[total samples over the training conditions, mean of `key`] per iteration."""
+    conditions = len(metrics[0]["distance"])
+    return [[m["samples_per_condition"] * conditions, float(np.mean(m[key]))]
+            for m in metrics]
 
 
 def _reached(config, last: dict[str, Any]) -> dict[str, int]:
@@ -201,8 +205,7 @@ def plot_curves(results: dict[str, Any], path: Path, *, networks: bool) -> None:
 
 def _band(ax, curves: list, colour, label: str, style: str) -> None:
     """Mean over seeds of curves [(samples, value)...], the range shaded."""
-    length = min(len(c) for c in curves)
-    points = np.array([c[:length] for c in curves])  # (seeds, iterations, 2)
+    points = seed_curves(curves)
     xs, ys = points[0, :, 0], points[:, :, 1]
     ax.plot(xs, ys.mean(0), lw=2, label=label, color=colour, ls=style)
     ax.fill_between(xs, ys.min(0), ys.max(0), color=colour, alpha=0.15)
