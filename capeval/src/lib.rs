@@ -4,6 +4,7 @@
 //! with the GIL released (`py.detach`), parallel over images on rayon's pool.
 
 use capeval_core::bleu::BleuStats;
+use capeval_core::bootstrap::{self, Interval, Statistics};
 use capeval_core::cider::{CiderD, DocumentFrequencies, TableError, SIGMA};
 use capeval_core::corpus::{pack, Vocab, MAX_N};
 use capeval_core::evaluate::{self as core, BleuResult, Metric, MetricResult, Metrics};
@@ -174,7 +175,13 @@ fn evaluate<'py>(
     for (metric, scores) in &result.results {
         let d = match scores {
             MetricResult::Bleu(b) => bleu_dict(py, b)?,
-            MetricResult::Meteor(m) => single_dict(py, m.corpus, &m.per_image)?,
+            MetricResult::Meteor(m) => {
+                let d = single_dict(py, m.corpus, &m.per_image)?;
+                // The jar's 23 statistics of each image, flat (what resampling sums).
+                let flat: Vec<f64> = m.per_image_stats.iter().flat_map(Stats::to_vec).collect();
+                d.set_item("per_image_stats", flat)?;
+                d
+            }
             MetricResult::Mean(s) => single_dict(py, s.corpus, &s.per_image)?,
         };
         out.set_item(metric.name(), d)?;
@@ -443,6 +450,84 @@ impl CiderDCorpus {
     }
 }
 
+/// One metric's per-image statistics as Python hands them over for resampling:
+/// `("bleu", stats)` with the columns of `evaluate`'s BLEU `per_image_stats`,
+/// `("meteor", flat)` with METEOR's flat `per_image_stats` (23 per image), or
+/// `("mean", values)` for a metric whose corpus score is the mean of its per-image values.
+fn statistics(kind: &str, data: &Bound<'_, PyAny>) -> PyResult<Statistics> {
+    match kind {
+        "bleu" => {
+            let testlen: Vec<u64> = data.get_item("testlen")?.extract()?;
+            let reflen: Vec<u64> = data.get_item("reflen")?.extract()?;
+            let guess: Vec<Vec<u64>> = data.get_item("guess")?.extract()?;
+            let correct: Vec<Vec<u64>> = data.get_item("correct")?.extract()?;
+            let n = testlen.len();
+            if reflen.len() != n || guess.len() != MAX_N || correct.len() != MAX_N
+                || guess.iter().chain(&correct).any(|c| c.len() != n) {
+                return Err(PyValueError::new_err(format!(
+                    "bleu statistics need testlen, reflen and {MAX_N} guess and correct \
+                     columns of one length")));
+            }
+            Ok(Statistics::Bleu((0..n).map(|i| BleuStats {
+                testlen: testlen[i], reflen: reflen[i],
+                guess: std::array::from_fn(|k| guess[k][i]),
+                correct: std::array::from_fn(|k| correct[k][i]),
+            }).collect()))
+        }
+        "meteor" => {
+            let flat: Vec<f64> = data.extract()?;
+            if flat.len() % 23 != 0 {
+                return Err(PyValueError::new_err(
+                    "meteor statistics are 23 numbers per image, flat"));
+            }
+            Ok(Statistics::Meteor(flat.chunks(23).map(|c| Stats::from_slice(c)
+                .expect("chunks of 23")).collect()))
+        }
+        "mean" => Ok(Statistics::Mean(data.extract()?)),
+        other => Err(PyValueError::new_err(format!(
+            "unknown statistics kind {other:?}: use bleu, meteor or mean"))),
+    }
+}
+
+/// Paired bootstrap resamples: `systems[s]` is a list of `(kind, data)` (see
+/// `statistics`); returns `samples[s][k][r]`, corpus value k of system s on resample r.
+#[pyfunction]
+fn bootstrap_resample(py: Python<'_>, systems: Vec<Vec<(String, Bound<'_, PyAny>)>>,
+                      resamples: usize, seed: u64) -> PyResult<Vec<Vec<Vec<f64>>>> {
+    let systems = systems
+        .iter()
+        .map(|metrics| metrics.iter().map(|(kind, data)| statistics(kind, data)).collect())
+        .collect::<PyResult<Vec<Vec<Statistics>>>>()?;
+    let n = systems.first().and_then(|s| s.first()).map_or(0, Statistics::len);
+    if n == 0 || systems.iter().flatten().any(|m| m.len() != n) {
+        return Err(PyValueError::new_err(
+            "every system needs statistics of the same images, at least one"));
+    }
+    if resamples == 0 {
+        return Err(PyValueError::new_err("resamples must be at least 1"));
+    }
+    Ok(py.detach(|| bootstrap::resample(&systems, resamples, seed)))
+}
+
+/// `(mean, lower, upper)` of resampled scores: their mean and 95 % percentile interval.
+#[pyfunction]
+fn bootstrap_interval(samples: Vec<f64>) -> PyResult<(f64, f64, f64)> {
+    if samples.is_empty() {
+        return Err(PyValueError::new_err("an interval needs at least one resample"));
+    }
+    let Interval { mean, lower, upper } = Interval::of(&samples);
+    Ok((mean, lower, upper))
+}
+
+/// The paired bootstrap p-value of a system's resampled scores against the baseline's.
+#[pyfunction]
+fn paired_p_value(system: Vec<f64>, baseline: Vec<f64>, observed: f64) -> PyResult<f64> {
+    if system.len() != baseline.len() || system.is_empty() {
+        return Err(PyValueError::new_err("paired resamples: the same number, at least one"));
+    }
+    Ok(bootstrap::paired_p_value(&system, &baseline, observed))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // Cargo.toml's version is the package's one version (`capeval.__version__` reads it).
@@ -458,6 +543,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CiderDCorpus>()?;
     m.add_class::<CiderDocumentFrequencies>()?;
     m.add_function(wrap_pyfunction!(numpy_mean, m)?)?;
+    m.add_function(wrap_pyfunction!(bootstrap_resample, m)?)?;
+    m.add_function(wrap_pyfunction!(bootstrap_interval, m)?)?;
+    m.add_function(wrap_pyfunction!(paired_p_value, m)?)?;
     m.add("METRICS", metric_table(m.py())?)?;
     m.add("CIDER_SIGMA", SIGMA)?;
     m.add("METEOR_CACHE_FORMAT", meteor::tables::FORMAT_VERSION)?;

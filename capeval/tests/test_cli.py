@@ -94,3 +94,52 @@ def test_help_explains_the_commands():
     assert out.returncode == 0
     text = out.stdout.decode()
     assert "--allow-missing" in text and "exit codes" in text and "examples:" in text
+
+
+def test_score_ci_prints_an_interval_around_each_score():
+    out = capeval("score", str(REFS), str(RESULTS), "--metrics", "bleu,cider_d", "--ci",
+                  "--resamples", "200", "--json")
+    assert out.returncode == 0, out.stderr.decode()
+    report = json.loads(out.stdout)
+    intervals = report["confidence_intervals"]
+    assert intervals["resamples"] == 200 and intervals["seed"] == 12345
+    for key in ("Bleu_4", "CIDEr"):
+        ci = intervals["scores"][key]
+        assert ci["lower"] < report["scores"][key] < ci["upper"]
+    table = capeval("score", str(REFS), str(RESULTS), "--metrics", "cider_d", "--ci",
+                    "--resamples", "200").stdout.decode()
+    assert "CIDEr-D  0.5998  [" in table and "200 bootstrap resamples" in table
+
+
+def test_compare_tests_each_system_against_the_first(tmp_path):
+    results = json.loads(RESULTS.read_text())
+    worse = tmp_path / "worse.json"
+    # Every other caption loses its last two words.
+    worse.write_text(json.dumps([
+        {"image_id": r["image_id"],
+         "caption": " ".join(r["caption"].split()[:-2]) if i % 2 else r["caption"]}
+        for i, r in enumerate(results)]))
+    out = capeval("compare", str(REFS), str(RESULTS), str(worse), "--metrics",
+                  "bleu,rouge_l,cider_d", "--resamples", "300", "--json")
+    assert out.returncode == 0, out.stderr.decode()
+    comparison = json.loads(out.stdout)
+    assert comparison["baseline"] == str(RESULTS) and comparison["resamples"] == 300
+    for key in ("Bleu_4", "ROUGE_L", "CIDEr"):
+        row = comparison["systems"][str(worse)][key]
+        assert row["delta"] < 0 and row["p_value"] < 0.05, (key, row)
+        assert "p_value" not in comparison["systems"][str(RESULTS)][key]
+    table = capeval("compare", str(REFS), str(RESULTS), str(worse), "--metrics", "cider_d",
+                    "--resamples", "300").stdout.decode()
+    assert "vs baseline" in table and " *" in table and "300 paired resamples" in table
+
+
+def test_compare_needs_two_results_and_the_same_images(tmp_path):
+    out = capeval("compare", str(REFS), str(RESULTS))
+    assert out.returncode == 2 and "two or more" in out.stderr.decode()
+    partial = tmp_path / "partial.json"
+    partial.write_text(json.dumps(json.loads(RESULTS.read_text())[:10]))
+    out = capeval("compare", str(REFS), str(RESULTS), str(partial), "--metrics", "bleu")
+    assert out.returncode == 2
+    assert "partial.json" in out.stderr.decode() and "Fix" in out.stderr.decode()
+    out = capeval("compare", "--help")
+    assert out.returncode == 0 and "paired" in out.stdout.decode()

@@ -25,6 +25,7 @@ from capeval.metrics import (
     load_document_frequencies,
     save_document_frequencies,
 )
+from capeval.significance import Comparison, Estimate, compare, confidence_intervals
 
 __all__ = [
     "Bleu",
@@ -32,7 +33,9 @@ __all__ = [
     "BleuStatistics",
     "CaptionFileError",
     "CiderD",
+    "Comparison",
     "DocumentFrequencies",
+    "Estimate",
     "Meteor",
     "MeteorResourcesError",
     "Metric",
@@ -41,6 +44,8 @@ __all__ = [
     "RougeL",
     "Score",
     "__version__",
+    "compare",
+    "confidence_intervals",
     "evaluate",
     "load_document_frequencies",
     "load_references",

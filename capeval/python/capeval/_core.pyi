@@ -15,6 +15,8 @@ __all__ = [
     "CiderDocumentFrequencies",
     "MeteorScorer",
     "__version__",
+    "bootstrap_interval",
+    "bootstrap_resample",
     "evaluate",
     "meteor_build_cache",
     "meteor_corpus_score",
@@ -22,6 +24,7 @@ __all__ = [
     "meteor_score",
     "meteor_stem",
     "numpy_mean",
+    "paired_p_value",
     "tokenize",
 ]
 
@@ -110,3 +113,15 @@ class CiderDCorpus:
     def document_frequencies(self) -> CiderDocumentFrequencies:
         """The frequencies the corpus scores with: its own, or the table it was given."""
     def score(self, image_ids: list[int], hypotheses: list[str]) -> list[float]: ...
+
+def bootstrap_resample(systems: list[list[tuple[str, Any]]], resamples: int,
+                       seed: int) -> list[list[list[float]]]:
+    """Paired bootstrap resamples over images: `systems[s]` holds `(kind, statistics)`
+    per metric ("bleu" columns, "meteor" flat 23 per image, "mean" values); returns
+    `samples[s][k][r]`, corpus value k of system s on resample r."""
+
+def bootstrap_interval(samples: list[float]) -> tuple[float, float, float]:
+    """(mean, lower, upper): the resamples' mean and 95 % percentile interval."""
+
+def paired_p_value(system: list[float], baseline: list[float], observed: float) -> float:
+    """The paired bootstrap p-value of a difference `observed` between two systems."""

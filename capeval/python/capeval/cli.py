@@ -61,6 +61,31 @@ example:
   capeval cider-df captions_train2014.json coco-train-df.p"""
 
 
+COMPARE_EPILOG = """\
+examples:
+  capeval compare captions_val2014.json baseline.json ours.json
+  capeval compare refs.json a.json b.json c.json --metrics bleu,cider_d --json
+  capeval compare refs.json a.json b.json --resamples 10000 --seed 1
+
+Every results file must caption every reference image. Each resample draws as many
+images as there are, with replacement, and recomputes every corpus score from them as
+the full score is computed (BLEU and METEOR from summed statistics, the others as
+means); all systems are resampled with the same draws. The interval is the 2.5th-97.5th
+percentile of the resampled scores; the p-value is the paired bootstrap test's (Koehn
+2004, as sacrebleu computes it). The same seed gives the same numbers everywhere.
+
+exit codes: 0 compared, 1 scoring failed, 2 bad input"""
+
+
+def _add_resampling_options(parser: argparse.ArgumentParser, prefix: str) -> None:
+    from capeval.significance import DEFAULT_RESAMPLES, DEFAULT_SEED
+
+    parser.add_argument("--resamples", type=int, default=DEFAULT_RESAMPLES, metavar="N",
+                        help=f"{prefix}bootstrap resamples (default: {DEFAULT_RESAMPLES})")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED, metavar="S",
+                        help=f"{prefix}seed of the resampling (default: {DEFAULT_SEED})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="capeval", description=DESCRIPTION,
@@ -92,7 +117,33 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("--meteor-data", type=Path, metavar="DIR",
                        help="directory of the METEOR 1.5 resources (meteor-1.5.jar and "
                        f"data/paraphrase-en.gz; default: ${ENV_DATA}, else pycocoevalcap's)")
+    _add_resampling_options(score, "with --ci: ")
+    score.add_argument("--ci", action="store_true",
+                       help="also print each score's 95%% bootstrap confidence interval "
+                       "(resampling the images)")
     score.set_defaults(run=_score)
+
+    compare = verbs.add_parser(
+        "compare", help="compare systems: paired bootstrap intervals and p-values",
+        description="Score each RESULTS file against REFERENCES and compare them by paired "
+        "bootstrap resampling over images: each system's scores with 95%% confidence "
+        "intervals, and each difference from the first (the baseline) with its p-value.",
+        epilog=COMPARE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    compare.add_argument("references", type=Path, metavar="REFERENCES",
+                         help="COCO caption annotation file (JSON)")
+    compare.add_argument("results", type=Path, nargs="+", metavar="RESULTS",
+                         help="two or more COCO results files; the first is the baseline")
+    compare.add_argument(
+        "--metrics", default=",".join(METRICS), metavar="LIST",
+        help=f"comma-separated metrics from {', '.join(METRICS)} (default: all)")
+    compare.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    compare.add_argument("--no-tokenize", dest="tokenize", action="store_false",
+                         help="captions are already tokenized: skip the PTB tokenizer")
+    compare.add_argument("--meteor-data", type=Path, metavar="DIR",
+                         help="directory of the METEOR 1.5 resources (as for score)")
+    _add_resampling_options(compare, "")
+    compare.set_defaults(run=_compare)
 
     tok = verbs.add_parser(
         "tokenize", help="official PTB tokens of captions read from stdin",
@@ -159,12 +210,72 @@ def _score(args: argparse.Namespace) -> int:
             print(f"capeval: error: cannot write {args.per_image}: {error.strerror}. "
                   "Fix: choose a writable path.", file=sys.stderr)
             return EXIT_BAD_INPUT
+    intervals = None
+    if args.ci:
+        from capeval.significance import confidence_intervals
+
+        try:
+            intervals = confidence_intervals(report, resamples=args.resamples, seed=args.seed)
+        except ValueError as error:
+            print(f"capeval: error: {error}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
+        out = report.to_dict()
+        if intervals is not None:
+            out["confidence_intervals"] = {
+                "resamples": args.resamples, "seed": args.seed, "confidence": 0.95,
+                "scores": {k: {"lower": e.lower, "upper": e.upper, "mean": e.mean}
+                           for k, e in intervals.items()}}
+        print(json.dumps(out, indent=2))
     else:
         print(f"{len(report.image_ids)} images scored")
-        print(report.table())
+        if intervals is None:
+            print(report.table())
+        else:
+            print(_table_with_intervals(report, intervals))
+            print(f"(95% intervals: {args.resamples} bootstrap resamples of the images, "
+                  f"seed {args.seed})")
         print(report.signature)
+    return EXIT_OK
+
+
+def _table_with_intervals(report: Report, intervals) -> str:
+    width = max(len(DISPLAY_NAMES.get(k, k)) for k in report.scores)
+    return "\n".join(
+        f"{DISPLAY_NAMES.get(k, k):<{width}}  {v:.4f}  "
+        f"[{intervals[k].lower:.4f}, {intervals[k].upper:.4f}]"
+        for k, v in report.scores.items())
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from capeval.significance import compare
+
+    if len(args.results) < 2:
+        print("capeval: error: compare needs two or more RESULTS files (the first is the "
+              "baseline). Fix: add the results of the system to compare with.",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    names = [str(p) for p in args.results]
+    if len(set(names)) != len(names):
+        print("capeval: error: a RESULTS file is given twice. Fix: name each once.",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    metrics = [m for m in args.metrics.split(",") if m.strip()]
+    _show_cache_builds()
+    try:
+        comparison = compare(args.references, dict(zip(names, args.results, strict=True)),
+                             metrics, resamples=args.resamples, seed=args.seed,
+                             tokenize=args.tokenize, meteor_data=args.meteor_data)
+    except CaptionFileError as error:
+        print(f"capeval: error: {error.cli_text()}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (MeteorResourcesError, ValueError) as error:
+        print(f"capeval: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as error:  # a bug of ours: say so, keep the traceback short
+        print(f"capeval: scoring failed: {type(error).__name__}: {error}", file=sys.stderr)
+        return EXIT_SCORING_FAILED
+    print(json.dumps(comparison.to_dict(), indent=2) if args.json else comparison.table())
     return EXIT_OK
 
 

@@ -45,6 +45,10 @@ class Report:
     signature: str
     #: BLEU's score with its statistics (None when BLEU was not computed).
     bleu: BleuScore | None = field(default=None, repr=False)
+    #: Per metric name, its result keys and what resampling recomputes them from
+    #: (`Score.resampling_statistics`): what `capeval.significance` works on.
+    resampling: dict[str, tuple[tuple[str, ...], tuple[str, Any]]] = field(
+        default_factory=dict, repr=False)
 
     def __getitem__(self, key: str) -> float:
         return self.scores[key]
@@ -139,10 +143,12 @@ def evaluate(
     scores: dict[str, float] = {}
     columns: dict[str, list[float]] = {}
     bleu = None
+    resampling = {}
     for metric in chosen:
         result = metric.unpack(raw[metric.name])
         scores.update(result.corpus)
         columns.update(result.per_image)
+        resampling[metric.name] = (metric.keys, result.resampling_statistics())
         if isinstance(result, BleuScore):
             bleu = result
     return Report(
@@ -151,6 +157,7 @@ def evaluate(
         columns=columns,
         signature=_signature(chosen, [len(refs[i]) for i in ids], tokenize),
         bleu=bleu,
+        resampling=resampling,
     )
 
 

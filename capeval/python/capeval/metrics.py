@@ -61,6 +61,19 @@ class Score:
 
     corpus: dict[str, float]
     per_image: dict[str, list[float]]
+    #: What the corpus values are recomputed from on a resample of the images (see
+    #: `capeval.significance`): `("bleu", statistics columns)`, `("meteor", 23 statistics
+    #: per image, flat)` or `("mean", per-image values)`; None: the mean of `per_image`.
+    resampling: tuple[str, Any] | None = field(default=None, repr=False, compare=False,
+                                               kw_only=True)
+
+    def resampling_statistics(self) -> tuple[str, Any]:
+        """`resampling`, or the per-image values of a one-key mean metric."""
+        if self.resampling is not None:
+            return self.resampling
+        if len(self.per_image) != 1:
+            raise ValueError("a metric of several keys needs its resampling statistics")
+        return ("mean", next(iter(self.per_image.values())))
 
 
 @dataclass(frozen=True)
@@ -175,6 +188,7 @@ class Bleu(Metric[BleuScore]):
             per_image=dict(zip(self.keys, raw["per_image"], strict=True)),
             bleu_statistics=BleuStatistics.from_core(raw["totals"]),
             bleu_columns=raw["per_image_stats"],
+            resampling=("bleu", raw["per_image_stats"]),
         )
 
 
@@ -183,7 +197,10 @@ class _SingleKeyMetric(Metric[Score]):
 
     def unpack(self, raw: Mapping[str, Any]) -> Score:
         key = self.keys[0]
-        return Score(corpus={key: raw["corpus"]}, per_image={key: list(raw["per_image"])})
+        # METEOR's corpus value comes from summed statistics, the others' from the mean.
+        resampling = ("meteor", raw["per_image_stats"]) if "per_image_stats" in raw else None
+        return Score(corpus={key: raw["corpus"]}, per_image={key: list(raw["per_image"])},
+                     resampling=resampling)
 
 
 class Meteor(_SingleKeyMetric):

@@ -4,6 +4,7 @@
 //! floating-point sums where that decides the last bits (see `numeric`).
 
 pub mod bleu;
+pub mod bootstrap;
 pub mod cider;
 pub mod corpus;
 pub mod evaluate;
