@@ -153,7 +153,56 @@ def official_scores(gts: dict, res: dict, metrics=("bleu", "meteor", "rouge", "c
     if "cider" in metrics:
         score, scores = Cider().compute_score(gts, res)
         out["CIDEr"] = (score, list(scores))
+    if "spice" in metrics:
+        out["SPICE"] = official_spice(gts, res)
     return out
+
+
+SPICE_DIR = OFFICIAL_DIR / "spice"
+
+
+def official_spice(gts: dict, res: dict) -> tuple[float, list[dict]]:
+    """pycocoevalcap's own `Spice().compute_score` on tokenized captions: (corpus, each
+    image's category dict, in `gts` key order).
+
+    Set up as a user of pycocoevalcap on today's Java would: the CoreNLP 3.6.0 jars put
+    where its downloader would put them (its lib/, linked from capeval's fetched copies,
+    as its web download is gone), the jar's packages opened and, on Java 15+, the
+    standalone Nashorn added, both through JDK_JAVA_OPTIONS (its `java -jar` takes no
+    class path). Its parse cache (the package's cache/) is linked to capeval's, so that
+    each caption is parsed once whichever side meets it first; a caption tokenized
+    differently is a different cache entry, parsed anew.
+    """
+    from pycocoevalcap.spice.spice import Spice
+
+    from capeval.spice_resources import JARS, Java, SpiceResources, parse_cache_directory
+
+    java = Java.find()
+    found = SpiceResources.find(SPICE_DIR)
+    for jar in JARS:
+        link = SPICE_DIR / "lib" / jar.name
+        if not jar.javascript and not link.exists() and jar.name in found.jars:
+            link.symlink_to(found.jars[jar.name])
+    cache = SPICE_DIR / "cache"
+    if not cache.exists():
+        parse_cache_directory().mkdir(parents=True, exist_ok=True)
+        cache.symlink_to(parse_cache_directory(), target_is_directory=True)
+    options = java.flags()
+    if java.major >= 15:
+        modules = [str(found.jars[j.name]) for j in JARS if j.javascript]
+        options += ["--module-path", os.pathsep.join(modules),
+                    "--add-modules", "org.openjdk.nashorn"]
+    before = os.environ.get("JDK_JAVA_OPTIONS")
+    os.environ["JDK_JAVA_OPTIONS"] = " ".join(options)
+    try:
+        score, per_sorted_image = Spice().compute_score(gts, res)
+    finally:
+        if before is None:
+            del os.environ["JDK_JAVA_OPTIONS"]
+        else:
+            os.environ["JDK_JAVA_OPTIONS"] = before
+    by_id = dict(zip(sorted(gts), per_sorted_image, strict=True))
+    return score, [by_id[i] for i in gts]
 
 
 METEOR_JAR = OFFICIAL_DIR / "meteor" / "meteor-1.5.jar"

@@ -74,8 +74,8 @@ def test_missing_results_need_allow_missing(tmp_path):
 
 
 def test_unknown_metric_is_bad_input():
-    out = capeval("score", str(REFS), str(RESULTS), "--metrics", "bleu,spice")
-    assert out.returncode == 2 and "spice" in out.stderr.decode()
+    out = capeval("score", str(REFS), str(RESULTS), "--metrics", "bleu,spise")
+    assert out.returncode == 2 and "spise" in out.stderr.decode()
 
 
 def test_tokenize_reads_stdin_line_by_line():

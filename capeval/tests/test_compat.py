@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import io as stdio
+import json
+import os
 from pathlib import Path
 
 import pytest
@@ -30,7 +32,7 @@ def test_drop_in_with_pycocotools_objects():
     coco_eval.params["image_id"] = coco_res.getImgIds()
     printed = _quiet(coco_eval.evaluate)
     assert "CIDEr: " in printed
-    report = capeval.evaluate(REFS, RESULTS)
+    report = capeval.evaluate(REFS, RESULTS, coco_eval.metrics)
     assert coco_eval.eval == {k: report.scores[k] for k in coco_eval.eval}
     image = coco_res.getImgIds()[0]
     assert coco_eval.imgToEval[image]["image_id"] == image
@@ -65,7 +67,8 @@ def _quiet_load(path):
 @pytest.mark.slow
 def test_eval_dictionaries_equal_pycocoevalcaps(java_available):
     """COCOEvalCap's `eval` and `imgToEval` hold pycocoevalcap's numbers (its tokenizer
-    and scorers run here on the same files; SPICE aside, which needs a download)."""
+    and scorers run here on the same files; SPICE too where it can run, as under CI:
+    per image, its breakdown by category)."""
     import oracle
 
     coco_eval = COCOEvalCap(str(REFS), str(RESULTS), verbose=False)
@@ -76,11 +79,19 @@ def test_eval_dictionaries_equal_pycocoevalcaps(java_available):
     gts = {i: [next(tokens) for _ in refs[i]] for i in ids}
     res = dict(zip(ids, ([h] for h in oracle.official_tokenize([results[i] for i in ids])),
                    strict=True))
-    official = oracle.official_scores(gts, res)
+    with_spice = "spice" in coco_eval.metrics
+    if os.environ.get("CI"):
+        assert with_spice, "CI fetches SPICE's jars: COCOEvalCap should compute SPICE"
+    metrics = ("bleu", "meteor", "rouge", "cider", *(["spice"] if with_spice else []))
+    official = oracle.official_scores(gts, res, metrics)
     assert list(coco_eval.eval) == list(official)  # the same keys, in the same order
     for key, (corpus, per_image) in official.items():
-        assert coco_eval.eval[key] == pytest.approx(corpus, abs=1e-12), key
         ours = [coco_eval.imgToEval[i][key] for i in ids]
+        if key == "SPICE":  # dicts of categories, NaN where the jar gives null
+            assert coco_eval.eval[key] == corpus
+            assert json.dumps(ours) == json.dumps(per_image)
+            continue
+        assert coco_eval.eval[key] == pytest.approx(corpus, abs=1e-12), key
         assert ours == pytest.approx(per_image, abs=1e-12), key
 
 
@@ -112,7 +123,6 @@ def test_metric_names_of_either_library_are_accepted():
 
 
 @pytest.mark.parametrize(("metrics", "match"), [
-    (["SPICE"], "does not compute SPICE"),
     (["CIDEr", "WMD"], r"unknown metric 'WMD'; choose from Bleu, METEOR, ROUGE_L, CIDEr"),
     ([], "metrics is empty"),
 ])

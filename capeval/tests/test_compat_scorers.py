@@ -178,7 +178,6 @@ def test_tokenizer_keeps_key_order_and_drops_images_without_captions():
     (lambda: compat.PTBTokenizer().tokenize({1: [{"text": "a dog"}]}), TypeError,
      r"captions_for_image\[1\]\[0\] needs a str 'caption': its 'caption' is None"),
     (lambda: compat.Cider(n=3), ValueError, "n=4"),
-    (lambda: compat.Spice(), NotImplementedError, "does not compute SPICE"),
 ])
 def test_misuse_gets_a_one_line_error(call, error, match):
     with pytest.raises(error, match=match) as raised:

@@ -27,7 +27,8 @@ COCO_REFERENCES = {
 }
 COCO_RESULTS = [{"image_id": i, "caption": c} for i, c in RESULTS.items()]
 
-REGISTERED = metric_registry.METRICS
+# The core's metrics; SPICE (the official jar's) has its own tests (test_spice*.py).
+REGISTERED = metric_registry.CORE
 
 
 def _evaluate(metric: metric_registry.MetricInfo) -> capeval.Report:
@@ -41,7 +42,8 @@ def _evaluate(metric: metric_registry.MetricInfo) -> capeval.Report:
 
 def test_the_registry_is_the_cores_table_in_report_order():
     assert [m.name for m in REGISTERED] == [name for name, *_ in _core.METRICS]
-    assert list(metrics.METRICS) == list(metric_registry.NAMES)
+    assert list(metrics.METRICS) == list(metric_registry.CORE_NAMES)
+    assert (*metric_registry.CORE_NAMES, "spice") == metric_registry.NAMES
     assert (compat.METHODS == metric_registry.KEYS == tuple(evaluation.DISPLAY_NAMES)
             == leaderboards.METRIC_KEYS)
 
@@ -101,6 +103,6 @@ def test_the_cli_scores_a_registered_metric_by_its_name(metric, tmp_path, capsys
 
 
 def test_a_metric_class_the_core_does_not_compute_is_refused():
-    with pytest.raises(KeyError, match="no metric 'spice': the core computes bleu, meteor"):
-        class Spice(capeval.Metric):  # refused as it is defined
-            name = "spice"
+    with pytest.raises(KeyError, match="no metric 'bertscore': capeval computes bleu, meteor"):
+        class BertScore(capeval.Metric):  # refused as it is defined
+            name = "bertscore"

@@ -18,7 +18,9 @@ from capeval import _core
 from capeval.evaluation import DISPLAY_NAMES, Report, __version__, evaluate, per_image_records
 from capeval.io import CaptionFileError
 from capeval.meteor_resources import ENV_DATA, MeteorResourcesError
+from capeval.metric_registry import NAMES as ALL_METRICS
 from capeval.metrics import METRICS, save_document_frequencies
+from capeval.spice_resources import SpiceUnavailableError
 
 EXIT_OK, EXIT_SCORING_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -77,6 +79,37 @@ percentile of the resampled scores; the p-value is the paired bootstrap test's (
 exit codes: 0 compared, 1 scoring failed, 2 bad input"""
 
 
+def _add_spice_options(parser: argparse.ArgumentParser) -> None:
+    from capeval.spice import DEFAULT_MEMORY, ENV_MEMORY
+    from capeval.spice_resources import ENV_DATA as SPICE_DATA
+
+    parser.add_argument("--spice-data", type=Path, metavar="DIR",
+                        help=f"directory of spice-1.0.jar and its lib/ (default: ${SPICE_DATA}, "
+                        "else pycocoevalcap's); CoreNLP from `capeval fetch spice`")
+    parser.add_argument("--spice-memory", metavar="SIZE",
+                        help=f"Java heap for SPICE (default: ${ENV_MEMORY}, else "
+                        f"{DEFAULT_MEMORY} as the official)")
+
+
+def _spice_or_none(args: argparse.Namespace, metrics: list[str]) -> tuple[object, list[str]]:
+    """A Spice when SPICE is asked for and can run; when it cannot, a warning on stderr and
+    the other metrics (all that is left to score)."""
+    if "spice" not in [m.strip().lower() for m in metrics]:
+        return None, metrics
+    from capeval.spice import Spice
+
+    try:
+        return Spice(args.spice_data, memory=args.spice_memory,
+                     tokenize=getattr(args, "tokenize", True)), metrics
+    except SpiceUnavailableError as error:
+        print(f"capeval: warning: SPICE not scored: {error}", file=sys.stderr)
+        return None, [m for m in metrics if m.strip().lower() != "spice"]
+
+
+def _spice_progress(line: str) -> None:
+    print(f"capeval: SPICE: {line}", file=sys.stderr)
+
+
 def _add_resampling_options(parser: argparse.ArgumentParser, prefix: str) -> None:
     from capeval.significance import DEFAULT_RESAMPLES, DEFAULT_SEED
 
@@ -104,7 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("results", type=Path, metavar="RESULTS", help="COCO results file (JSON)")
     score.add_argument(
         "--metrics", default=",".join(METRICS), metavar="LIST",
-        help=f"comma-separated metrics from {', '.join(METRICS)} (default: all)",
+        help=f"comma-separated metrics from {', '.join(ALL_METRICS)} (default: "
+        f"{','.join(METRICS)}; spice runs the official Java jar, see --spice-data)",
     )
     score.add_argument("--per-image", type=Path, metavar="FILE",
                        help="also write per-image scores to FILE (.csv, else JSON)")
@@ -117,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("--meteor-data", type=Path, metavar="DIR",
                        help="directory of the METEOR 1.5 resources (meteor-1.5.jar and "
                        f"data/paraphrase-en.gz; default: ${ENV_DATA}, else pycocoevalcap's)")
+    _add_spice_options(score)
     _add_resampling_options(score, "with --ci: ")
     score.add_argument("--ci", action="store_true",
                        help="also print each score's 95%% bootstrap confidence interval "
@@ -136,12 +171,14 @@ def build_parser() -> argparse.ArgumentParser:
                          help="two or more COCO results files; the first is the baseline")
     compare.add_argument(
         "--metrics", default=",".join(METRICS), metavar="LIST",
-        help=f"comma-separated metrics from {', '.join(METRICS)} (default: all)")
+        help=f"comma-separated metrics from {', '.join(ALL_METRICS)} (default: "
+        f"{','.join(METRICS)})")
     compare.add_argument("--json", action="store_true", help="print the comparison as JSON")
     compare.add_argument("--no-tokenize", dest="tokenize", action="store_false",
                          help="captions are already tokenized: skip the PTB tokenizer")
     compare.add_argument("--meteor-data", type=Path, metavar="DIR",
                          help="directory of the METEOR 1.5 resources (as for score)")
+    _add_spice_options(compare)
     _add_resampling_options(compare, "")
     compare.set_defaults(run=_compare)
 
@@ -165,6 +202,19 @@ def build_parser() -> argparse.ArgumentParser:
                           help="captions are already tokenized: skip the PTB tokenizer")
     cider_df.set_defaults(run=_cider_df)
 
+    fetch = verbs.add_parser(
+        "fetch", help="download what an optional metric needs (SPICE's CoreNLP jars)",
+        description="Download the jars SPICE needs that pycocoevalcap does not ship: "
+        "Stanford CoreNLP 3.6.0 and its models (378 MB) and, for Java 15 and later, the "
+        "standalone Nashorn JavaScript engine with its asm jars, from Maven Central "
+        "($CAPEVAL_MAVEN_URL for a mirror), each checked against its pinned SHA-256. "
+        "Files already there and intact are kept.")
+    fetch.add_argument("what", choices=["spice"], help="what to fetch")
+    fetch.add_argument("--to", type=Path, metavar="DIR",
+                       help="where to put them (default: $CAPEVAL_SPICE_JARS, else "
+                       "spice-jars/ in the user cache directory)")
+    fetch.set_defaults(run=_fetch)
+
     from capeval import server_cli  # serve, worker, submit, admin: imports on use
 
     server_cli.add_verbs(verbs)
@@ -187,14 +237,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _score(args: argparse.Namespace) -> int:
     metrics = [m for m in args.metrics.split(",") if m.strip()]
     _show_cache_builds()
+    spice, metrics = _spice_or_none(args, metrics)
+    if not metrics:
+        return EXIT_BAD_INPUT
     try:
         report = evaluate(args.references, args.results, metrics,
                           allow_missing=args.allow_missing, tokenize=args.tokenize,
-                          meteor_data=args.meteor_data)
+                          meteor_data=args.meteor_data, spice=spice,
+                          progress=_spice_progress)
     except CaptionFileError as error:
         print(f"capeval: error: {error.cli_text()}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except MeteorResourcesError as error:
+    except (MeteorResourcesError, SpiceUnavailableError) as error:
         print(f"capeval: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ValueError as error:  # unknown metric names and the like
@@ -262,14 +316,18 @@ def _compare(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     metrics = [m for m in args.metrics.split(",") if m.strip()]
     _show_cache_builds()
+    spice, metrics = _spice_or_none(args, metrics)
+    if not metrics:
+        return EXIT_BAD_INPUT
     try:
         comparison = compare(args.references, dict(zip(names, args.results, strict=True)),
                              metrics, resamples=args.resamples, seed=args.seed,
-                             tokenize=args.tokenize, meteor_data=args.meteor_data)
+                             tokenize=args.tokenize, meteor_data=args.meteor_data,
+                             spice=spice, progress=_spice_progress)
     except CaptionFileError as error:
         print(f"capeval: error: {error.cli_text()}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except (MeteorResourcesError, ValueError) as error:
+    except (MeteorResourcesError, SpiceUnavailableError, ValueError) as error:
         print(f"capeval: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as error:  # a bug of ours: say so, keep the traceback short
@@ -325,6 +383,19 @@ def _cider_df(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     print(f"capeval: wrote {len(table)} n-grams over {len(references)} images to {args.out}",
           file=sys.stderr)
+    return EXIT_OK
+
+
+def _fetch(args: argparse.Namespace) -> int:
+    from capeval.spice_resources import fetch
+
+    try:
+        directory = fetch(args.to, progress=lambda line: print(f"capeval: {line}",
+                                                               file=sys.stderr))
+    except SpiceUnavailableError as error:
+        print(f"capeval: error: {error}", file=sys.stderr)
+        return EXIT_SCORING_FAILED
+    print(f"capeval: SPICE's jars are in {directory}", file=sys.stderr)
     return EXIT_OK
 
 

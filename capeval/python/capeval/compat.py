@@ -13,8 +13,10 @@
 The same names as the original (`params['image_id']`, `evaluate()`, `eval`, `evalImgs`,
 `imgToEval`), the same numbers, and plain file paths work as well as pycocotools `COCO`
 objects. METEOR is capeval's own (no Java; its resources come from an installed
-pycocoevalcap or `CAPEVAL_METEOR_DATA`, see `capeval.Meteor`). Differences: SPICE is not
-computed, bad input raises a `capeval.io.CaptionFileError` naming the problem instead
+pycocoevalcap or `CAPEVAL_METEOR_DATA`, see `capeval.Meteor`); SPICE runs the official jar
+(`capeval.spice`) and is computed by default where it can run. Differences: each image's
+SPICE in `imgToEval` is its own (the official pairs them with other images unless the ids
+are sorted), bad input raises a `capeval.io.CaptionFileError` naming the problem instead
 of an `AssertionError`, and nothing is written into the installed package.
 
 The scorer level, as most captioning code calls it, under pycocoevalcap's names:
@@ -63,8 +65,6 @@ METRIC_NAMES: dict[str, str] = {
     for alias in (m.name, m.scorer, *m.keys)
 }
 
-_NO_SPICE = ("capeval does not compute SPICE (it is planned); leave it out, or keep "
-             "pycocoevalcap's Java Spice for it")
 
 
 class COCOEvalCap:
@@ -118,6 +118,9 @@ class COCOEvalCap:
             i: {"image_id": i, **{m: report.per_image[i][m] for m in keys}}
             for i in report.image_ids
         }
+        if report.spice is not None:  # per image, the official's breakdown by category
+            for i, categories in zip(report.image_ids, report.spice.categories, strict=True):
+                self.imgToEval[i]["SPICE"] = categories
         self.evalImgs = list(self.imgToEval.values())
         if self.verbose:
             for m in keys:
@@ -125,16 +128,15 @@ class COCOEvalCap:
 
 
 def _chosen_metrics(names: Iterable[str] | None) -> list[str]:
-    """capeval's metric names for `names`, in report order (all of them for None)."""
+    """capeval's metric names for `names`, in report order (for None: the core's, and
+    SPICE where it can run, as the official evaluates them all)."""
     if names is None:
-        return list(metric_registry.NAMES)
+        return [*metric_registry.CORE_NAMES, *(["spice"] if _spice_runs() else [])]
     if isinstance(names, str):
         names = [names]
     wanted = set()
     for name in names:
         key = str(name).strip().lower().replace("-", "_")
-        if key == "spice":
-            raise ValueError(_NO_SPICE)
         if key not in METRIC_NAMES:
             raise ValueError(f"unknown metric {name!r}; choose from {_labels()} (or "
                              f"{', '.join(metric_registry.NAMES)})")
@@ -142,6 +144,18 @@ def _chosen_metrics(names: Iterable[str] | None) -> list[str]:
     if not wanted:
         raise ValueError(f"metrics is empty: choose at least one of {_labels()}")
     return [m for m in metric_registry.NAMES if m in wanted]
+
+
+def _spice_runs() -> bool:
+    from capeval.spice_resources import SpiceUnavailableError
+
+    try:
+        from capeval.spice import Spice
+
+        Spice()
+    except SpiceUnavailableError:
+        return False
+    return True
 
 
 def _labels() -> str:
@@ -422,10 +436,27 @@ def _table_source(df: Any) -> Any:
 
 
 class Spice:
-    """SPICE is not computed by capeval: making one raises NotImplementedError."""
+    """`pycocoevalcap.spice.spice.Spice`: the official jar (`capeval.spice`), set up for
+    today's Java, its parse cache in the user cache directory instead of the package.
+    Raises `capeval.spice_resources.SpiceUnavailableError` when it cannot run here."""
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        raise NotImplementedError(_NO_SPICE)
+    def __init__(self, data: str | os.PathLike[str] | None = None, *,
+                 memory: str | None = None) -> None:
+        from capeval.spice import Spice as _Spice
+
+        self._spice = _Spice(data, memory=memory, tokenize=False)
+
+    def compute_score(self, gts: Mapping[Any, Sequence[str]],
+                      res: Mapping[Any, Sequence[str]]) -> tuple[Any, list[dict[str, Any]]]:
+        """`gts`/`res` as pycocoevalcap takes them (tokenized): (numpy mean of the
+        images' F-scores, each image's `{category: {pr, re, f, fn, numImages, fp, tp}}`),
+        images in sorted id order as the official returns them."""
+        references, hypotheses = _pairs(gts, res)
+        ids = list(gts)
+        order = sorted(range(len(ids)), key=lambda k: ids[k])
+        score = self._spice.score([references[k] for k in order],
+                                  [hypotheses[k] for k in order], [ids[k] for k in order])
+        return _numpy().float64(score.corpus["SPICE"]), score.categories
 
     def method(self) -> str:
         return "SPICE"

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -45,6 +45,8 @@ class Report:
     signature: str
     #: BLEU's score with its statistics (None when BLEU was not computed).
     bleu: BleuScore | None = field(default=None, repr=False)
+    #: SPICE's score with each image's categories (None when SPICE was not computed).
+    spice: Any = field(default=None, repr=False)
     #: Per metric name, its result keys and what resampling recomputes them from
     #: (`Score.resampling_statistics`): what `capeval.significance` works on.
     resampling: dict[str, tuple[tuple[str, ...], tuple[str, Any]]] = field(
@@ -105,19 +107,29 @@ def evaluate(
     allow_missing: bool = False,
     tokenize: bool = True,
     meteor_data: str | os.PathLike[str] | None = None,
+    spice: Any = None,
+    progress: Callable[[str], None] | None = None,
 ) -> Report:
     """Score `results` against `references` with the official arithmetic.
 
     `references`: a COCO annotation file (path, parsed JSON, bytes, or a pycocotools
     `COCO`), or a mapping of image id to reference captions. `results`: a COCO results
     file (path, parsed JSON list, bytes), or a mapping of image id to caption.
-    `metrics`: names from `bleu`, `meteor`, `rouge_l`, `cider_d` (default: all).
-    `meteor_data`: where METEOR's resources are (see `capeval.Meteor`).
+    `metrics`: names from `bleu`, `meteor`, `rouge_l`, `cider_d` (default: these four)
+    and `spice` (the official Java jar, opt-in: see `capeval.spice`).
+    `meteor_data`: where METEOR's resources are (see `capeval.Meteor`); `spice`: a
+    `capeval.spice.Spice` to run SPICE with (default: one with the default settings);
+    `progress`: gets SPICE's progress lines.
     Images are scored in reference-file order; every reference image needs a result
-    unless `allow_missing` is set. Raises `capeval.io.CaptionFileError` on bad input and
-    `capeval.meteor_resources.MeteorResourcesError` when METEOR's resources are missing.
+    unless `allow_missing` is set. Raises `capeval.io.CaptionFileError` on bad input,
+    `capeval.meteor_resources.MeteorResourcesError` when METEOR's resources are missing
+    and `capeval.spice_resources.SpiceUnavailableError` when SPICE cannot run.
     """
-    chosen = _choose_metrics(metrics, tokenize, meteor_data)
+    chosen, with_spice = _choose_metrics(metrics, tokenize, meteor_data)
+    if with_spice and spice is None:
+        from capeval.spice import Spice
+
+        spice = Spice(tokenize=tokenize)  # fails now, before anything is scored
     refs = _as_references(references)
     res = _as_results(results)
     ids = io.match(
@@ -134,7 +146,7 @@ def evaluate(
         raw = _core.evaluate(
             [refs[i] for i in ids], [res[i] for i in ids], [m.name for m in chosen], tokenize,
             **options,
-        )
+        ) if chosen else {}
     except TypeError as error:  # only mappings can get here: files are validated on load
         problems = _mapping_problems(refs, res)
         if not problems:
@@ -151,24 +163,36 @@ def evaluate(
         resampling[metric.name] = (metric.keys, result.resampling_statistics())
         if isinstance(result, BleuScore):
             bleu = result
+    spice_score = None
+    if with_spice:
+        spice_score = spice.score([refs[i] for i in ids], [res[i] for i in ids], ids,
+                                  progress=progress)
+        scores.update(spice_score.corpus)
+        columns.update(spice_score.per_image)
+        resampling[spice.name] = (spice.keys, spice_score.resampling_statistics())
     return Report(
         scores=scores,
         image_ids=tuple(ids),
         columns=columns,
-        signature=_signature(chosen, [len(refs[i]) for i in ids], tokenize),
+        signature=_signature([*chosen, *([spice] if with_spice else [])],
+                             [len(refs[i]) for i in ids], tokenize),
         bleu=bleu,
+        spice=spice_score,
         resampling=resampling,
     )
 
 
 def _choose_metrics(names: Iterable[str] | None, tokenize: bool,
-                    meteor_data: str | os.PathLike[str] | None) -> list[Metric]:
+                    meteor_data: str | os.PathLike[str] | None) -> tuple[list[Metric], bool]:
+    """The core's metrics wanted, in report order, and whether SPICE is wanted too."""
     wanted = list(METRICS) if names is None else [
         n.strip().lower().replace("-", "_") for n in names]
-    unknown = [n for n in wanted if n not in METRICS]
+    unknown = [n for n in wanted if n not in metric_registry.NAMES]
     if unknown:
         raise ValueError(f"unknown metric(s) {', '.join(unknown)}; choose from "
-                         f"{', '.join(METRICS)}")
+                         f"{', '.join(metric_registry.NAMES)}")
+    if not wanted:
+        raise ValueError(f"no metric chosen; choose from {', '.join(metric_registry.NAMES)}")
 
     def make(cls: type[Metric]) -> Metric:
         if cls is Meteor:
@@ -176,10 +200,10 @@ def _choose_metrics(names: Iterable[str] | None, tokenize: bool,
         return cls(tokenize=tokenize)
 
     # Report order is the canonical order, whatever order they were asked in.
-    return [make(cls) for name, cls in METRICS.items() if name in wanted]
+    return [make(cls) for name, cls in METRICS.items() if name in wanted], "spice" in wanted
 
 
-def _signature(metrics: Sequence[Metric], ref_counts: Sequence[int], tokenize: bool) -> str:
+def _signature(metrics: Sequence[Any], ref_counts: Sequence[int], tokenize: bool) -> str:
     low, high = (min(ref_counts), max(ref_counts)) if ref_counts else (0, 0)
     nrefs = str(low) if low == high else f"{low}-{high}"
     parts = [f"capeval:{__version__}", TOKENIZER_SIGNATURE if tokenize else "tok:none"]

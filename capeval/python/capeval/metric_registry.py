@@ -1,8 +1,9 @@
 """The metrics capeval computes, as the Rust core declares them.
 
 A metric's name, official result keys and display names are written once, in the core's
-`Metric` enum (crates/core/src/evaluate.rs); the bindings publish them as
-`capeval._core.METRICS` and this module is how Python reads them: the metric classes
+`Metric` enum (crates/core/src/evaluate.rs), or for SPICE (the official jar's) in
+`EXTERNAL` here; the bindings publish the core's as `capeval._core.METRICS` and this
+module is how Python reads them: the metric classes
 (`capeval.metrics`), the reports (`capeval.evaluation.DISPLAY_NAMES`), compat and the
 server all derive their tables from it, in report order.
 """
@@ -29,10 +30,17 @@ class MetricInfo:
     scorer: str
 
 
+#: The metrics the Rust core computes, in report order.
+CORE: tuple[MetricInfo, ...] = tuple(MetricInfo(*row) for row in _core.METRICS)
+#: Metrics computed outside the core, after the core's in reports: SPICE, by the official
+#: Java jar (`capeval.spice`; opt-in, as it needs Java and CoreNLP).
+EXTERNAL: tuple[MetricInfo, ...] = (MetricInfo("spice", ("SPICE",), ("SPICE",), "Spice"),)
 #: Every metric, in report order.
-METRICS: tuple[MetricInfo, ...] = tuple(MetricInfo(*row) for row in _core.METRICS)
+METRICS: tuple[MetricInfo, ...] = CORE + EXTERNAL
 #: Their names, in report order.
 NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
+#: The names of the core's metrics (what `evaluate` computes by default).
+CORE_NAMES: tuple[str, ...] = tuple(m.name for m in CORE)
 #: Every result key, metric after metric in report order.
 KEYS: tuple[str, ...] = tuple(k for m in METRICS for k in m.keys)
 #: The display name of each result key, in the order of `KEYS`.
@@ -48,4 +56,4 @@ def info(name: str) -> MetricInfo:
     try:
         return _BY_NAME[name]
     except KeyError:
-        raise KeyError(f"no metric {name!r}: the core computes {', '.join(NAMES)}") from None
+        raise KeyError(f"no metric {name!r}: capeval computes {', '.join(NAMES)}") from None

@@ -543,12 +543,12 @@ def save_document_frequencies(frequencies: DocumentFrequencies,
 def _in_report_order(classes: Iterable[type[Metric]]) -> dict[str, type[Metric]]:
     """`classes` by name, in the registry's order; each metric of the core needs one."""
     by_name = {cls.name: cls for cls in classes}
-    missing = [name for name in metric_registry.NAMES if name not in by_name]
+    missing = [name for name in metric_registry.CORE_NAMES if name not in by_name]
     if missing:
         raise ImportError(f"the core computes {', '.join(missing)}, which capeval.metrics "
                           "has no Metric class for")
-    return {name: by_name[name] for name in metric_registry.NAMES}
+    return {name: by_name[name] for name in metric_registry.CORE_NAMES}
 
 
-#: Every metric by its name, in report order.
+#: Every metric of the core by its name, in report order (SPICE is `capeval.spice`).
 METRICS: dict[str, type[Metric]] = _in_report_order([Bleu, Meteor, RougeL, CiderD])

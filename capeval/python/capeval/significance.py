@@ -24,7 +24,14 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from capeval import _core
-from capeval.evaluation import DISPLAY_NAMES, ReferencesSource, Report, ResultsSource, evaluate
+from capeval.evaluation import (
+    DISPLAY_NAMES,
+    ReferencesSource,
+    Report,
+    ResultsSource,
+    _as_references,
+    evaluate,
+)
 
 DEFAULT_RESAMPLES = 1000
 #: sacrebleu's default seed; any integer 0 <= seed < 2^64.
@@ -175,7 +182,8 @@ def confidence_intervals(report: Report, *, resamples: int = DEFAULT_RESAMPLES,
 def compare(references: ReferencesSource, results: Mapping[str, ResultsSource]
             | Sequence[ResultsSource], metrics: Iterable[str] | None = None, *,
             resamples: int = DEFAULT_RESAMPLES, seed: int = DEFAULT_SEED,
-            tokenize: bool = True, meteor_data: Any = None) -> Comparison:
+            tokenize: bool = True, meteor_data: Any = None, spice: Any = None,
+            progress: Any = None) -> Comparison:
     """Score each results file against `references` and compare them by paired bootstrap.
 
     `results`: name -> results (file, JSON, mapping), or a sequence of files named by
@@ -187,7 +195,12 @@ def compare(references: ReferencesSource, results: Mapping[str, ResultsSource]
     if len(named) < 2:
         raise ValueError("compare needs two or more results (the first is the baseline)")
     metric_list = None if metrics is None else list(metrics)
-    reports = {name: evaluate(references, source, metric_list, tokenize=tokenize,
-                              meteor_data=meteor_data)
+    if metric_list is not None and "spice" in metric_list and spice is None:
+        from capeval.spice import Spice
+
+        spice = Spice(tokenize=tokenize)  # one for all systems: fails before any scoring
+    refs = _as_references(references)  # loaded once for all systems
+    reports = {name: evaluate(refs, source, metric_list, tokenize=tokenize,
+                              meteor_data=meteor_data, spice=spice, progress=progress)
                for name, source in named.items()}
     return paired_bootstrap(reports, resamples=resamples, seed=seed)
