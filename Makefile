@@ -67,10 +67,11 @@ visuomotor-cube: sync  ## the visuomotor cube experiment, all phases and baselin
 	    visuomotor/experiments/cube_controllers.toml visuomotor/experiments/cube_full_state.toml \
 	    visuomotor/experiments/cube_end_to_end.toml --out runs/cube_pipeline
 
-bench: sync  ## capeval vs pycocoevalcap side by side (METEOR, and one very long caption); visuomotor iterations, Ray sampling
+bench: sync  ## capeval vs pycocoevalcap side by side (METEOR, and one very long caption), bootstrap vs numpy; visuomotor iterations, Ray sampling
 	$(UV) run --no-sync python capeval/benches/bench_evaluate.py
 	$(UV) run --no-sync python capeval/benches/bench_meteor.py
 	$(UV) run --no-sync python capeval/benches/bench_meteor_long.py
+	$(UV) run --no-sync python capeval/benches/bench_bootstrap.py
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_iteration.py
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_sampling.py
 	MUJOCO_GL=egl $(UV) run --no-sync python visuomotor/benches/bench_gps_iteration.py

@@ -91,19 +91,22 @@ def _add_spice_options(parser: argparse.ArgumentParser) -> None:
                         f"{DEFAULT_MEMORY} as the official)")
 
 
-def _spice_or_none(args: argparse.Namespace, metrics: list[str]) -> tuple[object, list[str]]:
-    """A Spice when SPICE is asked for and can run; when it cannot, a warning on stderr and
-    the other metrics (all that is left to score)."""
+def _metrics_to_score(args: argparse.Namespace) -> tuple[list[str], object] | None:
+    """The metrics of --metrics and a Spice when SPICE is among them and can run; when it
+    cannot, a warning on stderr and the other metrics (None: nothing is left to score)."""
+    metrics = [m for m in args.metrics.split(",") if m.strip()]
+    _show_cache_builds()
     if "spice" not in [m.strip().lower() for m in metrics]:
-        return None, metrics
+        return metrics, None
     from capeval.spice import Spice
 
     try:
-        return Spice(args.spice_data, memory=args.spice_memory,
-                     tokenize=getattr(args, "tokenize", True)), metrics
+        return metrics, Spice(args.spice_data, memory=args.spice_memory,
+                              tokenize=args.tokenize)
     except SpiceUnavailableError as error:
         print(f"capeval: warning: SPICE not scored: {error}", file=sys.stderr)
-        return None, [m for m in metrics if m.strip().lower() != "spice"]
+        rest = [m for m in metrics if m.strip().lower() != "spice"]
+        return (rest, None) if rest else None
 
 
 def _spice_progress(line: str) -> None:
@@ -235,11 +238,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _score(args: argparse.Namespace) -> int:
-    metrics = [m for m in args.metrics.split(",") if m.strip()]
-    _show_cache_builds()
-    spice, metrics = _spice_or_none(args, metrics)
-    if not metrics:
+    if (chosen := _metrics_to_score(args)) is None:
         return EXIT_BAD_INPUT
+    metrics, spice = chosen
     try:
         report = evaluate(args.references, args.results, metrics,
                           allow_missing=args.allow_missing, tokenize=args.tokenize,
@@ -314,11 +315,9 @@ def _compare(args: argparse.Namespace) -> int:
         print("capeval: error: a RESULTS file is given twice. Fix: name each once.",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    metrics = [m for m in args.metrics.split(",") if m.strip()]
-    _show_cache_builds()
-    spice, metrics = _spice_or_none(args, metrics)
-    if not metrics:
+    if (chosen := _metrics_to_score(args)) is None:
         return EXIT_BAD_INPUT
+    metrics, spice = chosen
     try:
         comparison = compare(args.references, dict(zip(names, args.results, strict=True)),
                              metrics, resamples=args.resamples, seed=args.seed,

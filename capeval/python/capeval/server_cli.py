@@ -219,7 +219,7 @@ def _serve(args: argparse.Namespace) -> int:
     from capeval.server.main import create_app
 
     settings = _settings(args)
-    if (problem := _meteor_problem()) is not None:
+    if (problem := _meteor_problem() or _spice_problem(settings)) is not None:
         return _error(problem)
     migrate(settings.database_url)
     url = f"http://{args.host}:{args.port}"
@@ -245,6 +245,18 @@ def _serve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _spice_problem(settings) -> str | None:
+    """Why SPICE, switched on, cannot score here, or None."""
+    from capeval.server.services.scoring import ScoringLimits, check_spice
+    from capeval.spice_resources import SpiceUnavailableError
+
+    try:
+        check_spice(ScoringLimits.from_settings(settings))
+    except SpiceUnavailableError as error:
+        return f"CAPEVAL_SPICE=on, but {error}"
+    return None
+
+
 def _meteor_problem() -> str | None:
     """Why METEOR cannot score here (its resources are missing), or None."""
     from capeval.meteor_resources import MeteorResourcesError
@@ -268,7 +280,7 @@ def _worker(args: argparse.Namespace) -> int:
     if settings.backend != "postgresql":
         return _error(f"{settings.database_url}: workers need PostgreSQL; a SQLite server "
                       f"scores in its own process (capeval serve), no worker needed")
-    if (problem := _meteor_problem()) is not None:
+    if (problem := _meteor_problem() or _spice_problem(settings)) is not None:
         return _error(problem)
     configure_logging(settings.log_format, settings.log_level)
     logging.getLogger("capeval").info("scoring worker started")

@@ -125,6 +125,15 @@ def test_leaderboards_rank_published_submissions_by_any_metric(server):
     assert [e["team"] for e in board["entries"]] == ["alpha", "beta"]
     assert [e["rank"] for e in board["entries"]] == [1, 2]
     assert board["entries"][0]["method_name"] == "good"
+    # Each score with its 95 % interval; SPICE (off on this server) a column of none.
+    first = board["entries"][0]
+    assert all(lower <= upper for lower, upper in first["intervals"].values())
+    for key in ("ROUGE_L", "CIDEr"):  # means: their interval holds the score
+        lower, upper = first["intervals"][key]
+        assert lower <= first["scores"][key] <= upper, key
+    assert set(first["intervals"]) == set(first["scores"]) and "SPICE" not in first["scores"]
+    page = client.get("/challenges/coco/leaderboard").text
+    assert 'class="ci" title="95% bootstrap interval [' in page and ">SPICE</a>" in page
     low_first = client.get("/api/challenges/coco/splits/val2014/leaderboard",
                            params={"sort": "Bleu_1", "order": "asc"}).json()
     assert [e["team"] for e in low_first["entries"]] == ["beta", "alpha"]

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import pytest
+from prerequisites import missing
 from server_data import REFS, RESULTS
 from server_data import queued_submission as _queued
 
 import capeval
+from capeval import metric_registry
 from capeval.server.models import (
     Challenge,
     Score,
@@ -16,7 +18,16 @@ from capeval.server.models import (
     unpack_json,
 )
 from capeval.server.services.references import add_reference_set
-from capeval.server.services.scoring import score_submission
+from capeval.server.services.scoring import (
+    INTERVAL_RESAMPLES,
+    INTERVAL_SEED,
+    MIN_PRIVATE_INTERVAL_IMAGES,
+    ScoringLimits,
+    check_spice,
+    score_submission,
+)
+from capeval.significance import confidence_intervals
+from capeval.spice import Spice
 
 
 def _scores(sessions, sub_id):
@@ -87,3 +98,51 @@ def test_reference_sets_are_checked_and_fingerprinted(sessions):
         b = add_reference_set(session, split, "c40", dict(REFS))
         assert a.checksum == b.checksum and len(a.checksum) == 64
         assert (a.num_images, a.refs_per_image) == (3, 3)
+
+
+def _intervals(sessions, sub_id):
+    with sessions() as session:
+        return [r.intervals for r in session.query(Score).filter_by(submission_id=sub_id)
+                .order_by(Score.id)]
+
+
+def test_scores_keep_their_bootstrap_intervals_the_librarys(sessions):
+    sub_id = _queued(sessions)
+    assert score_submission(sessions, sub_id) is Status.SCORED
+    [intervals] = _intervals(sessions, sub_id)
+    expected = confidence_intervals(capeval.evaluate(REFS, RESULTS),
+                                    resamples=INTERVAL_RESAMPLES, seed=INTERVAL_SEED)
+    assert intervals == {k: [e.lower, e.upper] for k, e in expected.items()}
+    assert all(lower <= upper for lower, upper in intervals.values())
+
+
+def test_a_private_split_of_few_images_gets_no_interval_and_a_large_one_does(sessions):
+    # Over 3 images a resample that draws one image three times is likely: its score
+    # would be that image's own.
+    sub_id = _queued(sessions, public=False)
+    assert score_submission(sessions, sub_id) is Status.SCORED
+    assert _intervals(sessions, sub_id) == [None]
+    many = {i: REFS[1 + i % 3] for i in range(MIN_PRIVATE_INTERVAL_IMAGES)}
+    results = [{"image_id": i, "caption": RESULTS[i % 3]["caption"]} for i in many]
+    sub_id = _queued(sessions, public=False, results=results, reference_sets=(("c5", many),))
+    assert score_submission(sessions, sub_id) is Status.SCORED
+    [intervals] = _intervals(sessions, sub_id)
+    assert set(intervals) == set(capeval.evaluate(many, results).scores)
+
+
+def test_spice_switched_on_is_scored_and_a_worker_without_room_for_it_is_refused(sessions):
+    from capeval.spice_resources import SpiceUnavailableError
+
+    try:
+        Spice()
+    except SpiceUnavailableError as error:
+        missing(str(error))
+    limits = ScoringLimits(memory_bytes=None, spice=True)
+    sub_id = _queued(sessions)
+    assert score_submission(sessions, sub_id, limits) is Status.SCORED
+    _, [(_, corpus, _, signature)] = _scores(sessions, sub_id)
+    direct = capeval.evaluate(REFS, RESULTS, [*metric_registry.CORE_NAMES, "spice"])
+    assert corpus == direct.scores and "SPICE" in corpus and "|spice:1.0" in signature
+    with pytest.raises(SpiceUnavailableError, match="CAPEVAL_SCORING_MEMORY_BYTES allows"):
+        check_spice(ScoringLimits(memory_bytes=4 * 2**30, spice=True))
+    check_spice(ScoringLimits(memory_bytes=4 * 2**30, spice=False))  # off: nothing to check

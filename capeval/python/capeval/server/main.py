@@ -36,7 +36,7 @@ from capeval.server.core.db import (
 )
 from capeval.server.core.logs import configure_logging
 from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
-from capeval.server.services.scoring import ScoringLimits, check_meteor_resources
+from capeval.server.services.scoring import ScoringLimits, check_meteor_resources, check_spice
 from capeval.server.services.submissions import SubmissionRefused
 from capeval.server.web import annotate, pages
 from capeval.server.web.deps import SignInFirst, page_error, signin_redirect
@@ -65,6 +65,7 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         check_meteor_resources()
+        check_spice(ScoringLimits.from_settings(settings))
         if settings.migrate:
             migrate(settings.database_url)
         # Requests hold at most database_pool_size sessions at once (api/deps.py:

@@ -290,6 +290,9 @@ class Score(Base):
     corpus: Mapped[dict[str, float]] = mapped_column(JSON)
     #: Per-image scores, packed; stored for public splits only.
     per_image: Mapped[bytes | None] = mapped_column(LargeBinary, deferred=True)
+    #: 95 % bootstrap interval of each corpus score, {"CIDEr": [lower, upper], ...}
+    #: (`capeval.significance`, computed when scored; None for scores from before).
+    intervals: Mapped[dict[str, list[float]] | None] = mapped_column(JSON, nullable=True)
     #: What was computed (tokenizer, metric versions, parameters, references checksum).
     signature: Mapped[str] = mapped_column(String(500))
     created_at: Mapped[datetime] = _timestamp()

@@ -54,6 +54,8 @@ class ChallengeOut(BaseModel):
 class ScoreOut(BaseModel):
     reference_set: str
     corpus: dict[str, float]
+    intervals: dict[str, list[float]] | None = Field(
+        None, description="95 % bootstrap interval [lower, upper] of each corpus score")
     signature: str
     per_image_url: str | None = Field(
         description="per-image scores (public splits only), JSON; add ?format=csv for CSV")
@@ -94,8 +96,8 @@ def _score_out(sub: Submission, score: Score) -> ScoreOut:
     name = score.reference_set.name
     url = (f"/api/submissions/{sub.id}/per-image?reference_set={name}"
            if sub.split.public else None)
-    return ScoreOut(reference_set=name, corpus=score.corpus, signature=score.signature,
-                    per_image_url=url)
+    return ScoreOut(reference_set=name, corpus=score.corpus, intervals=score.intervals,
+                    signature=score.signature, per_image_url=url)
 
 
 class SubmissionsOut(BaseModel):

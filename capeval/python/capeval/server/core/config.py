@@ -46,6 +46,13 @@ class Settings(BaseSettings):
     scoring_max_attempts: int = Field(
         _LIMITS.max_attempts, ge=1, description="times a job is started when its worker "
         "dies each time (killed, out of the machine's memory) before it ends failed")
+    spice: Literal["off", "on"] = Field(
+        "off", description="also score SPICE (the official Java jar: needs Java and `capeval "
+        "fetch spice` on every worker; minutes per submission once the references are "
+        "parsed); off: the leaderboard shows – in its column")
+    spice_memory: str | None = Field(
+        None, description="Java heap of SPICE (default: $CAPEVAL_SPICE_MEMORY, else 8G); it "
+        "counts against scoring_memory_bytes")
     database_pool_size: int = Field(20, ge=1, description="database connections the "
                                     "requests of one server process use at once")
     log_format: Literal["json", "text"] = Field("json", description="one JSON object per "

@@ -49,6 +49,9 @@ class Entry:
     scores: dict[str, float]
     #: The reference set's human baseline (its held-out human captions), not a team's.
     baseline: bool = False
+    #: The 95 % bootstrap interval of each score, [lower, upper] (none for the baseline
+    #: and for scores from before intervals were kept).
+    intervals: dict[str, list[float]] = dataclasses.field(default_factory=dict)
 
 
 HUMAN = "Human"
@@ -109,7 +112,8 @@ def leaderboard(session: Session, split: Split, reference_set: ReferenceSet,
                        description=row.Submission.description,
                        paper_url=row.Submission.paper_url,
                        published_at=row.Publication.published_at,
-                       scores=dict(row.Score.corpus)), -row.Publication.id)
+                       scores=dict(row.Score.corpus),
+                       intervals=dict(row.Score.intervals or {})), -row.Publication.id)
                 for row in rows]
     if reference_set.human_scores:
         unranked.append((Entry(
