@@ -272,7 +272,7 @@ def _download(spec: Jar, url: str, target: Path, say: Callable[[str], None]) -> 
                 tenth = done * 10 // total if total else 0
                 if tenth != shown:
                     shown = tenth
-                    say(f"{spec.name}: {done / 1e6:.0f} of {total / 1e6:.0f} MB")
+                    say(f"{spec.name}: {done / 1e6:.1f} of {total / 1e6:.1f} MB")
     except OSError as error:
         partial.unlink(missing_ok=True)
         raise SpiceUnavailableError(

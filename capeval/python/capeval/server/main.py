@@ -36,6 +36,7 @@ from capeval.server.core.db import (
 )
 from capeval.server.core.logs import configure_logging
 from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
+from capeval.server.services.leaderboard_cache import LeaderboardCache
 from capeval.server.services.scoring import ScoringLimits, check_meteor_resources, check_spice
 from capeval.server.services.submissions import SubmissionRefused
 from capeval.server.web import annotate, pages
@@ -75,6 +76,7 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
         app.state.engine = engine
         app.state.sessions = session_factory(engine)
         app.state.session_slots = anyio.Semaphore(settings.database_pool_size)
+        app.state.leaderboards = LeaderboardCache(app.state.sessions)
         app.state.queue = make_queue(settings, app.state.sessions)
         recovered = app.state.queue.recover()
         log.info("capeval server ready", extra={

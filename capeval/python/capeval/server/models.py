@@ -33,8 +33,12 @@ from sqlalchemy import (
     Text,
     TypeDecorator,
     UniqueConstraint,
+    event,
+    insert,
+    inspect,
+    update,
 )
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, relationship
 
 # Stable constraint names, so that migrations can name what they alter on every database.
 NAMING_CONVENTION = {
@@ -315,6 +319,59 @@ class Publication(Base):
     published_at: Mapped[datetime] = _timestamp()
 
     submission: Mapped[Submission] = relationship()
+
+
+class LeaderboardVersion(Base):
+    """One row: a counter that every change able to alter a leaderboard bumps, in its own
+    transaction (services/leaderboard_cache.py), so that processes serving leaderboards
+    from memory can tell, by reading one row, whether theirs are current."""
+
+    __tablename__ = "leaderboard_version"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    value: Mapped[int] = mapped_column(Integer, default=0)
+
+
+# What alters a leaderboard bumps LeaderboardVersion in the same transaction.
+
+#: Set in `Session.info` when the session's transaction bumped the counter.
+LEADERBOARDS_CHANGED = "capeval.leaderboards_changed"
+
+#: Objects whose every change can alter a leaderboard (None), or only some attributes.
+_WATCHED: dict[type, frozenset[str] | None] = {
+    Publication: None,
+    Score: None,
+    ReferenceSet: None,
+    Submission: frozenset({"method_name", "description", "paper_url"}),
+    Team: frozenset({"name"}),
+    Split: frozenset({"name", "public"}),
+    Challenge: frozenset({"slug", "title"}),
+}
+
+
+def _change_alters_leaderboards(obj: Any) -> bool:
+    """Whether the pending changes of `obj`, a loaded object, can alter a leaderboard."""
+    if type(obj) not in _WATCHED:
+        return False
+    watched = _WATCHED[type(obj)]
+    state = inspect(obj)
+    return watched is None or any(state.attrs[a].history.has_changes() for a in watched)
+
+
+@event.listens_for(Session, "before_flush")
+def _bump_on_change(session: Session, _context: Any, _instances: Any) -> None:
+    touched = (any(type(o) in _WATCHED for o in (*session.new, *session.deleted))
+               or any(_change_alters_leaderboards(o) for o in session.dirty))
+    if touched:
+        # On the connection, not the session: a session-level statement would flush
+        # (and come back here).
+        connection = session.connection()
+        bumped = connection.execute(
+            update(LeaderboardVersion).where(LeaderboardVersion.id == 1)
+            .values(value=LeaderboardVersion.value + 1))
+        if bumped.rowcount == 0:  # a database made without the migration's first row
+            connection.execute(insert(LeaderboardVersion).values(id=1, value=1))
+        session.info[LEADERBOARDS_CHANGED] = True
 
 
 # ------------------------------------------------------------------ caption collection

@@ -46,6 +46,20 @@ def page_principal(request: Request, session: SessionDep) -> Principal:
 PagePrincipal = Annotated[Principal, Depends(page_principal)]
 
 
+def cheap_page_principal(request: Request) -> Principal:
+    """Who is asking, for a page that needs no session of its own (a cached leaderboard):
+    anonymous visitors, the crowd of a deadline, cost no database work; a signed-in one
+    one token look-up."""
+    token = request.cookies.get(COOKIE)
+    if not token:
+        principal = ANONYMOUS
+    else:
+        with request.app.state.sessions() as session:
+            principal = principal_for(session, token)
+    request.state.principal = principal
+    return principal
+
+
 def signed_in(principal: PagePrincipal) -> Principal:
     if principal.role is None:
         raise SignInFirst
@@ -88,6 +102,12 @@ def render(request: Request, name: str, principal: Principal, status_code: int =
     return templates.TemplateResponse(
         request, name, {"principal": principal, "csrf": csrf_token(token) if token else "",
                         "finished": FINISHED, **context}, status_code=status_code)
+
+
+def render_fragment(name: str, **context) -> str:
+    """A template that is not a page (no visitor in it), as a string."""
+    return templates.get_template(name).render(DISPLAY_NAMES=DISPLAY_NAMES,
+                                                METRIC_KEYS=METRIC_KEYS, **context)
 
 
 def page_error(request: Request, status_code: int, detail: str) -> Response:

@@ -12,6 +12,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
+from markupsafe import Markup
 
 from capeval.server import crud
 from capeval.server.api.deps import COOKIE, SessionDep, principal_for
@@ -34,7 +35,9 @@ from capeval.server.web.deps import (
     SignedInPage,
     TeamForm,
     TeamPage,
+    cheap_page_principal,
     render,
+    render_fragment,
 )
 
 router = APIRouter(include_in_schema=False)
@@ -53,22 +56,30 @@ def challenge_page(slug: str, request: Request, session: SessionDep,
 
 
 @router.get("/challenges/{slug}/leaderboard", response_class=HTMLResponse)
-def leaderboard_page(slug: str, request: Request, session: SessionDep,
-                     principal: PagePrincipal, split: str | None = None,
+def leaderboard_page(slug: str, request: Request, split: str | None = None,
                      reference_set: str | None = None, sort: str = DEFAULT_SORT,
                      order: str = "desc"):
-    challenge = crud.challenge_or_404(session, slug)
-    if not challenge.splits:
-        raise HTTPException(404, f"challenge {slug} has no splits yet")
-    the_split = crud.split_or_404(challenge, split) if split else challenge.splits[0]
-    rs = crud.reference_set_or_404(the_split, reference_set)
-    if sort not in METRIC_KEYS:
-        sort = DEFAULT_SORT
+    """The leaderboard, its table rendered once per change (the same for everyone) and
+    kept in memory; a visitor without a sign-in cookie costs no database work."""
+    sort = sort if sort in METRIC_KEYS else DEFAULT_SORT
     descending = order != "asc"
-    entries = leaderboard(session, the_split, rs, sort=sort, descending=descending)
-    return render(request, "leaderboard.html", principal, challenge=challenge,
-                  split=the_split, reference_set=rs, entries=entries, sort=sort,
-                  descending=descending)
+
+    def compute(session) -> tuple[str, Markup]:
+        challenge = crud.challenge_or_404(session, slug)
+        if not challenge.splits:
+            raise HTTPException(404, f"challenge {slug} has no splits yet")
+        the_split = crud.split_or_404(challenge, split) if split else challenge.splits[0]
+        rs = crud.reference_set_or_404(the_split, reference_set)
+        entries = leaderboard(session, the_split, rs, sort=sort, descending=descending)
+        body = render_fragment("leaderboard_body.html", challenge=challenge, split=the_split,
+                               reference_set=rs, entries=entries, sort=sort,
+                               descending=descending)
+        return challenge.title, Markup(body)
+
+    _, (title, body) = request.app.state.leaderboards.get(
+        ("html", slug, split, reference_set, sort, descending), compute)
+    return render(request, "leaderboard.html", cheap_page_principal(request), title=title,
+                  body=body)
 
 
 @router.get("/signin", response_class=HTMLResponse)

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException, Query
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 
 from capeval.server import crud
 from capeval.server.api.deps import SessionDep
@@ -26,20 +27,34 @@ def get_challenge(slug: str, session: SessionDep) -> ChallengeOut:
     return ChallengeOut.of(crud.challenge_or_404(session, slug))
 
 
-@router.get("/challenges/{slug}/splits/{split}/leaderboard", response_model=LeaderboardOut)
+@router.get("/challenges/{slug}/splits/{split}/leaderboard", response_model=LeaderboardOut,
+            responses={304: {"description": "unchanged since the ETag sent as If-None-Match"}})
 def get_leaderboard(
-        slug: str, split: str, session: SessionDep,
+        slug: str, split: str, request: Request,
         reference_set: Annotated[str | None, Query(
             description="c5, c40, ... (default: the split's first)")] = None,
         sort: Annotated[Metric, Query(description="metric to rank by")] = DEFAULT_SORT,
-        order: Literal["desc", "asc"] = "desc") -> LeaderboardOut:
-    """The published submissions of a split, ranked (ties share a rank)."""
-    challenge = crud.challenge_or_404(session, slug)
-    the_split = crud.split_or_404(challenge, split)
-    rs = crud.reference_set_or_404(the_split, reference_set)
-    try:
-        entries = leaderboard(session, the_split, rs, sort=sort, descending=order == "desc")
-    except ValueError as error:
-        raise HTTPException(422, str(error)) from None
-    return LeaderboardOut(challenge=slug, split=split, reference_set=rs.name, sort=sort,
-                          entries=entries)
+        order: Literal["desc", "asc"] = "desc") -> Response:
+    """The published submissions of a split, ranked (ties share a rank). Served from
+    memory until a leaderboard changes; send the ETag back as If-None-Match to get a 304
+    while it has not."""
+
+    def compute(session) -> bytes:
+        challenge = crud.challenge_or_404(session, slug)
+        the_split = crud.split_or_404(challenge, split)
+        rs = crud.reference_set_or_404(the_split, reference_set)
+        try:
+            entries = leaderboard(session, the_split, rs, sort=sort,
+                                  descending=order == "desc")
+        except ValueError as error:
+            raise HTTPException(422, str(error)) from None
+        return LeaderboardOut(challenge=slug, split=split, reference_set=rs.name, sort=sort,
+                              entries=entries).model_dump_json().encode()
+
+    _, body = request.app.state.leaderboards.get(
+        ("json", slug, split, reference_set, sort, order), compute)
+    etag = f'"{hashlib.blake2b(body, digest_size=12).hexdigest()}"'
+    headers = {"ETag": etag, "Cache-Control": "no-cache"}
+    if etag in request.headers.get("if-none-match", ""):
+        return Response(status_code=304, headers=headers)
+    return Response(body, media_type="application/json", headers=headers)

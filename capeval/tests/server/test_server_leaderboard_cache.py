@@ -1,0 +1,158 @@
+"""Leaderboards served from memory: the counter every leaderboard change bumps, the
+cache that recomputes only when it moves, ETags, and two server processes on one
+PostgreSQL database seeing each other's publications within a second."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+
+import pytest
+from server_data import RESULTS, bearer
+from server_data import queued_submission as _queued
+from test_server_faults import free_port
+
+from capeval.server.models import LeaderboardVersion, Publication, Submission, Team
+from capeval.server.services import admin
+from capeval.server.services.leaderboard_cache import LeaderboardCache, current_version
+from capeval.server.services.leaderboards import publish
+from capeval.server.services.scoring import score_submission
+
+
+def _version(sessions) -> int:
+    with sessions() as session:
+        return current_version(session)
+
+
+def test_what_alters_a_leaderboard_bumps_the_counter_and_nothing_else_does(sessions):
+    sub_id = _queued(sessions)
+    before = _version(sessions)
+    assert score_submission(sessions, sub_id).value == "scored"  # scores written
+    after_scoring = _version(sessions)
+    assert after_scoring > before
+    with sessions.begin() as session:  # a status change alone, and a token: no bump
+        session.get(Submission, sub_id).attempts += 1
+        admin.issue(session, admin=True)
+    assert _version(sessions) == after_scoring
+    with sessions.begin() as session:
+        publish(session, session.get(Submission, sub_id))
+    published = _version(sessions)
+    assert published > after_scoring
+    with sessions.begin() as session:
+        session.get(Submission, sub_id).description = "now with attention"
+    assert _version(sessions) > published
+    with sessions.begin() as session:
+        session.get(Submission, sub_id).description = "now with attention"  # the same
+    unchanged = _version(sessions)
+    with sessions.begin() as session:
+        session.get(Submission, sub_id).team.name = "renamed"
+    assert _version(sessions) > unchanged
+    with sessions.begin() as session:
+        session.delete(session.query(Publication).one())
+    assert _version(sessions) > unchanged + 1
+
+
+def test_the_cache_recomputes_only_when_the_counter_moves(sessions):
+    now = [0.0]
+    cache = LeaderboardCache(sessions, check_seconds=0.5, clock=lambda: now[0])
+    computed = []
+
+    def compute(session):
+        computed.append(1)
+        return sorted(t.name for t in session.query(Team))
+
+    assert cache.get("teams", compute)[1] == []
+    assert cache.get("teams", compute)[1] == [] and len(computed) == 1
+    # Another process's change: the counter bumped without this process's session.
+    with sessions.begin() as session:
+        session.connection().execute(
+            LeaderboardVersion.__table__.update().values(value=LeaderboardVersion.value + 1))
+        session.connection().execute(Team.__table__.insert().values(name="zeta"))
+    assert cache.get("teams", compute)[1] == []  # not checked again yet: no database work
+    now[0] += 0.5
+    assert cache.get("teams", compute)[1] == ["zeta"] and len(computed) == 2
+    # A change committed through a session of this process is seen at once.
+    with sessions.begin() as session:
+        session.add(Team(name="eta"))
+    assert cache.get("teams", compute)[1] == ["eta", "zeta"]
+
+
+def test_the_json_leaderboard_has_an_etag_and_answers_304_while_unchanged(server):
+    client, tokens = server
+    url = "/api/challenges/coco/splits/val2014/leaderboard"
+    first = client.get(url)
+    etag = first.headers["etag"]
+    assert first.headers["cache-control"] == "no-cache" and first.json()["entries"] == []
+    again = client.get(url, headers={"If-None-Match": etag})
+    assert again.status_code == 304 and again.content == b""
+    upload = client.post("/api/challenges/coco/submissions", headers=bearer(tokens["alpha"]),
+                         files={"file": ("captions_val2014_x_results.json",
+                                         json.dumps(RESULTS).encode())})
+    sub = upload.json()["submissions"][0]
+    client.app.state.queue.join()
+    client.post(f"/api/submissions/{sub['id']}/publication", headers=bearer(tokens["alpha"]))
+    changed = client.get(url, headers={"If-None-Match": etag})
+    assert changed.status_code == 200 and changed.headers["etag"] != etag
+    assert [e["team"] for e in changed.json()["entries"]] == ["alpha"]
+
+
+def _get(url: str, token: str | None = None) -> dict:
+    request = urllib.request.Request(url, headers=bearer(token) if token else {})
+    with urllib.request.urlopen(request, timeout=10) as response:
+        return json.loads(response.read())
+
+
+def _serve(database_url: str, tmp_path):
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "capeval.cli", "serve", "--database-url", database_url,
+         "--port", str(port), "--no-demo"], cwd=tmp_path, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            _get(f"{url}/api/challenges")
+            return process, url
+        except (urllib.error.URLError, ConnectionError):
+            if time.monotonic() > deadline or process.poll() is not None:
+                process.kill()
+                raise RuntimeError(process.communicate()[0]) from None
+            time.sleep(0.2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("database_url", ["postgresql"], indirect=True)
+def test_two_processes_serve_a_publication_made_in_either_within_a_second(
+        database_url, sessions, tmp_path):
+    sub = _queued(sessions)
+    assert score_submission(sessions, sub).value == "scored"
+    with sessions.begin() as session:
+        submission = session.get(Submission, sub)
+        token = admin.issue(session, team=submission.team)
+        board = f"/api/challenges/{submission.split.challenge.slug}/splits/val2014/leaderboard"
+    processes = [_serve(database_url, tmp_path) for _ in range(2)]
+    try:
+        for _, url in processes:  # both compute and keep the empty leaderboard
+            assert _get(url + board)["entries"] == []
+        request = urllib.request.Request(
+            f"{processes[0][1]}/api/submissions/{sub}/publication", method="POST",
+            headers=bearer(token))
+        urllib.request.urlopen(request, timeout=10).close()
+        published = time.monotonic()
+        seen = None
+        while time.monotonic() - published < 5:
+            if _get(processes[1][1] + board)["entries"]:
+                seen = time.monotonic() - published
+                break
+            time.sleep(0.05)
+        assert seen is not None and seen < 1.0, seen
+    finally:
+        for process, _ in processes:
+            process.terminate()
+            process.communicate(timeout=30)
