@@ -10,6 +10,7 @@ Needs httpx (`pip install capeval[client]`; the server extra has it too).
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -79,17 +80,35 @@ class Client:
     def submission(self, submission_id: int) -> dict:
         return self._request("GET", f"/api/submissions/{submission_id}")
 
-    def wait(self, submission_id: int, timeout: float = 3600.0, poll: float = 1.0) -> dict:
-        """The submission once it is scored or failed (TimeoutError after `timeout` s)."""
+    def wait(self, submission_id: int, timeout: float = 3600.0) -> dict:
+        """The submission once it is scored or failed (TimeoutError after `timeout` s),
+        told by the server: one Server-Sent Events stream, no polling."""
+        import httpx
+
         deadline = time.monotonic() + timeout
+        path = f"/api/submissions/{submission_id}/events"
         while True:
-            sub = self.submission(submission_id)
-            if sub["status"] in ("scored", "failed"):
-                return sub
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"submission {submission_id} is still {sub['status']} "
-                                   f"after {timeout:.0f} s")
-            time.sleep(poll)
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                status = self._request("GET", f"/api/submissions/{submission_id}/status")
+                raise TimeoutError(f"submission {submission_id} is still "
+                                   f"{status['status']} after {timeout:.0f} s")
+            try:
+                # The stream says something at least every 15 s (a keep-alive comment).
+                with self._http.stream("GET", path, timeout=httpx.Timeout(
+                        min(remaining, 60.0), read=min(remaining, 30.0))) as response:
+                    if response.status_code >= 400:
+                        response.read()
+                        self._request("GET", path)  # raises the server's error
+                    for line in response.iter_lines():
+                        if line.startswith("data:") and json.loads(line[5:])["status"] in (
+                                "scored", "failed"):
+                            return self.submission(submission_id)
+            except httpx.ReadTimeout:
+                continue  # the deadline is checked at the top
+            except httpx.HTTPError as error:
+                raise ServerError(0, f"cannot reach {self._http.base_url}: {error}",
+                                  []) from None
 
     def publish(self, submission_id: int) -> dict:
         return self._request("POST", f"/api/submissions/{submission_id}/publication")

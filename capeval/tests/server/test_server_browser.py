@@ -31,6 +31,8 @@ def test_a_team_submits_watches_it_score_publishes_and_finds_it_on_the_leaderboa
         page.wait_for_url("**/challenges/coco/submit")
         assert page.locator("header .who").inner_text() == "alpha"
 
+        requested: list[str] = []
+        page.on("request", lambda request: requested.append(request.url))
         page.set_input_files("input[name=file]", str(results))
         page.fill("input[name=method_name]", "Show and Tell")
         page.fill("textarea[name=description]", "CNN encoder, LSTM decoder, beam size 3")
@@ -42,6 +44,8 @@ def test_a_team_submits_watches_it_score_publishes_and_finds_it_on_the_leaderboa
         expect(row.locator("td.cider")).to_have_text(re.compile(r"^\d"), timeout=20_000)
         assert row.locator(".status").inner_text() == "scored"
         assert float(row.locator("td.cider").inner_text()) > 0
+        # Told by its event stream (when it was unfinished at load), never by polling.
+        assert not [u for u in requested if re.search(r"/api/submissions/\d+(/status)?$", u)]
 
         row.locator("a").first.click()
         page.wait_for_url("**/submissions/*")

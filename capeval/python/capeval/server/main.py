@@ -11,6 +11,7 @@ offline); the web pages everywhere else.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import time
 import uuid
@@ -38,6 +39,7 @@ from capeval.server.core.logs import configure_logging
 from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
 from capeval.server.services.leaderboard_cache import LeaderboardCache
 from capeval.server.services.scoring import ScoringLimits, check_meteor_resources, check_spice
+from capeval.server.services.status_watcher import StatusWatcher
 from capeval.server.services.submissions import SubmissionRefused
 from capeval.server.web import annotate, pages
 from capeval.server.web.deps import SignInFirst, page_error, signin_redirect
@@ -77,14 +79,17 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
         app.state.sessions = session_factory(engine)
         app.state.session_slots = anyio.Semaphore(settings.database_pool_size)
         app.state.leaderboards = LeaderboardCache(app.state.sessions)
+        app.state.status_watcher = StatusWatcher(app.state.sessions)
         app.state.queue = make_queue(settings, app.state.sessions)
         recovered = app.state.queue.recover()
+        watching = asyncio.get_running_loop().create_task(app.state.status_watcher.run())
         log.info("capeval server ready", extra={
             "database": engine.url.render_as_string(hide_password=True),
             "queue": settings.queue_kind, "recovered_jobs": recovered})
         try:
             yield
         finally:
+            watching.cancel()
             app.state.queue.close()
             engine.dispose()
 

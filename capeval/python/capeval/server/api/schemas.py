@@ -100,6 +100,13 @@ def _score_out(sub: Submission, score: Score) -> ScoreOut:
                     signature=score.signature, per_image_url=url)
 
 
+class StatusOut(BaseModel):
+    id: int
+    status: str = Field(examples=["scoring"])
+    reason: str | None = Field(description="why it failed, and what to do (failed only)")
+    updated_at: datetime
+
+
 class SubmissionsOut(BaseModel):
     submissions: list[SubmissionOut]
 

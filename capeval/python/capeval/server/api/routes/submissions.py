@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from typing import Annotated, Literal
 
+import anyio
 from fastapi import APIRouter, File, Form, HTTPException, Query, Request, UploadFile
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import JSONResponse, Response, StreamingResponse
 
 from capeval.evaluation import DISPLAY_NAMES
 from capeval.server import crud
 from capeval.server.api.deps import SessionDep, SignedInDep, TeamDep
-from capeval.server.api.schemas import DescriptionIn, SubmissionOut, SubmissionsOut
+from capeval.server.api.schemas import DescriptionIn, StatusOut, SubmissionOut, SubmissionsOut
 from capeval.server.services import uploads
 from capeval.server.services.leaderboards import (
     NotPublishable,
@@ -20,6 +22,7 @@ from capeval.server.services.leaderboards import (
     published_among,
     unpublish,
 )
+from capeval.server.services.status_watcher import StatusNow, status_of
 from capeval.server.services.uploads import check_description
 
 router = APIRouter(tags=["submissions"])
@@ -76,6 +79,42 @@ def list_submissions(session: SessionDep, principal: SignedInDep,
 def get_submission(submission_id: int, session: SessionDep,
                    principal: SignedInDep) -> SubmissionOut:
     return _out(session, crud.submission_or_404(session, principal, submission_id))
+
+
+def _status_or_404(request: Request, principal, submission_id: int) -> StatusNow:
+    with request.app.state.sessions() as session:
+        found = status_of(session, submission_id)
+    if found is None or not principal.may_see_team(found[0]):
+        raise HTTPException(404, f"no submission {submission_id} of yours")
+    return found[1]
+
+
+@router.get("/submissions/{submission_id}/status", response_model=StatusOut)
+def get_status(submission_id: int, request: Request, principal: SignedInDep) -> StatusOut:
+    """The submission's status alone (one row read by its key): what a poller needs."""
+    return StatusOut(**_status_or_404(request, principal, submission_id).as_json())
+
+
+@router.get("/submissions/{submission_id}/events",
+            responses={200: {"content": {"text/event-stream": {}}}})
+async def status_events(submission_id: int, request: Request,
+                        principal: SignedInDep) -> StreamingResponse:
+    """Server-Sent Events: an `event: status` with the status JSON now and at each
+    change, ending after scored or failed; a comment line every 15 s keeps it open.
+    One open stream instead of a request every second (the page and `capeval submit
+    --wait` use it)."""
+    now = await anyio.to_thread.run_sync(_status_or_404, request, principal, submission_id)
+
+    async def stream():
+        async for status in request.app.state.status_watcher.changes(now):
+            if status is None:
+                yield ": still waiting\n\n"
+            else:
+                yield f"event: status\ndata: {json.dumps(status.as_json())}\n\n"
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache",
+                                      "X-Accel-Buffering": "no"})
 
 
 @router.patch("/submissions/{submission_id}", response_model=SubmissionOut)
