@@ -28,12 +28,14 @@ examples:
   CAPEVAL_DATABASE_URL=postgresql+psycopg://capeval@db/capeval capeval serve --host 0.0.0.0
       (then start scoring workers anywhere: capeval worker; PostgreSQL needs the
       postgres extra: pip install 'capeval[postgres]')
+  CAPEVAL_DATABASE_URL=postgresql+psycopg://... capeval serve --workers 4   # 4 processes
 
 settings: CAPEVAL_DATABASE_URL, CAPEVAL_QUEUE (auto | in-process | procrastinate),
 CAPEVAL_MAX_UPLOAD_BYTES, CAPEVAL_MAX_CAPTION_CHARS (2000), CAPEVAL_SCORING_MEMORY_BYTES
 (8 GiB a job), CAPEVAL_SCORING_TIMEOUT_SECONDS (3600), CAPEVAL_SCORING_MAX_ATTEMPTS (3),
-CAPEVAL_LOG_FORMAT (json | text), CAPEVAL_LOG_LEVEL, CAPEVAL_SECURE_COOKIES, or the same
-names in a TOML file (--settings or CAPEVAL_SETTINGS_FILE)."""
+CAPEVAL_LOG_FORMAT (json | text), CAPEVAL_LOG_LEVEL, CAPEVAL_SECURE_COOKIES, CAPEVAL_SPICE
+(off | on), CAPEVAL_SPICE_MEMORY, or the same names in a TOML file (--settings or
+CAPEVAL_SETTINGS_FILE)."""
 
 ADMIN_EPILOG = """\
 examples:
@@ -59,6 +61,10 @@ def add_verbs(verbs: argparse._SubParsersAction) -> None:
     serve.add_argument("--port", type=int, default=8000, help="port (default: 8000)")
     serve.add_argument("--no-demo", dest="demo", action="store_false",
                        help="do not create the demo challenge on an empty database")
+    serve.add_argument("--workers", type=int, default=1, metavar="N",
+                       help="server processes on the one port (uvicorn's workers; default "
+                       "1). More than one needs PostgreSQL and its queue: scoring then "
+                       "runs in `capeval worker` processes")
     serve.set_defaults(run=_serve)
 
     worker = verbs.add_parser("worker", help="run a scoring worker (PostgreSQL servers)",
@@ -219,6 +225,14 @@ def _serve(args: argparse.Namespace) -> int:
     from capeval.server.main import create_app
 
     settings = _settings(args)
+    if args.workers < 1:
+        return _error(f"--workers {args.workers}: give 1 or more server processes")
+    if args.workers > 1 and settings.queue_kind == "in-process":
+        return _error(
+            f"--workers {args.workers} needs the procrastinate queue: the in-process queue "
+            "scores in the process that took the upload, and SQLite takes one writer at a "
+            "time. Fix: use PostgreSQL (CAPEVAL_DATABASE_URL=postgresql+psycopg://...; "
+            "scoring in `capeval worker` processes), or serve with one process")
     if (problem := _meteor_problem() or _spice_problem(settings)) is not None:
         return _error(problem)
     migrate(settings.database_url)
@@ -240,8 +254,18 @@ def _serve(args: argparse.Namespace) -> int:
             print("A new token for a team: capeval admin token issue --team NAME "
                   "(the demo team is 'demo')", flush=True)
     print(f"capeval server on {url}  (API docs: {url}/api/docs; Ctrl-C stops)", flush=True)
-    uvicorn.run(create_app(settings.model_copy(update={"migrate": False})), host=args.host,
-                port=args.port, log_config=None, access_log=False)
+    if args.workers == 1:
+        uvicorn.run(create_app(settings.model_copy(update={"migrate": False})),
+                    host=args.host, port=args.port, log_config=None, access_log=False)
+        return EXIT_OK
+    # uvicorn starts each process from an import string; they read their settings from
+    # the environment, which carries what this command was given.
+    os.environ.update({"CAPEVAL_DATABASE_URL": settings.database_url, "CAPEVAL_MIGRATE": "false"})
+    if args.settings:
+        os.environ["CAPEVAL_SETTINGS_FILE"] = str(Path(args.settings).resolve())
+    uvicorn.run("capeval.server.main:create_app_from_environment", factory=True,
+                workers=args.workers, host=args.host, port=args.port, log_config=None,
+                access_log=False)
     return EXIT_OK
 
 

@@ -192,3 +192,9 @@ class BodyLimit:
 
 class _TooLarge(Exception):
     pass
+
+
+def create_app_from_environment() -> FastAPI:
+    """The app of one of `capeval serve --workers N`'s processes (settings from the
+    CAPEVAL_* environment, which `capeval serve` sets for them)."""
+    return create_app(load_settings())

@@ -136,6 +136,8 @@ class HealthOut(BaseModel):
     database: str
     queue: str
     version: str
+    process: int = Field(description="the id of the server process that answered "
+                         "(capeval serve --workers N runs N)")
 
 
 class RescoreOut(BaseModel):

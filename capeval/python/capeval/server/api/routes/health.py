@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 from sqlalchemy import text
@@ -23,7 +25,8 @@ def health(request: Request, session: SessionDep):
     except Exception as error:  # any driver error means "not healthy", not a 500
         database = f"unreachable: {type(error).__name__}"
     body = HealthOut(status="ok" if database == "ok" else "degraded", database=database,
-                     queue=request.app.state.settings.queue_kind, version=__version__)
+                     queue=request.app.state.settings.queue_kind, version=__version__,
+                     process=os.getpid())
     return JSONResponse(body.model_dump(), status_code=200 if database == "ok" else 503)
 
 
