@@ -67,6 +67,10 @@ DATA = Path(os.environ.get("CAPEVAL_COCO_DATA", REPO.parent / "shared" / "data" 
 CAPEVAL = Path(sys.executable).parent / "capeval"
 SLUG, SPLIT, BENCH_DB = "bench", "val2014", "capeval_bench"
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+#: The clients drop an idle connection before uvicorn does (it closes them after 5 s):
+#: a request sent on a connection the server is closing fails (RemoteProtocolError),
+#: which is the client's race, not the server's fault.
+KEEPALIVE_EXPIRY = 4.0
 
 
 # ---------------------------------------------------------------------------- data
@@ -172,6 +176,13 @@ def start(args: list[str], log: Path) -> subprocess.Popen:
                                 env=env, start_new_session=True)
 
 
+def start_script(args: list[str], log: Path) -> subprocess.Popen:
+    """This script in a process of its own (the floor app)."""
+    with log.open("ab") as out:
+        return subprocess.Popen([sys.executable, __file__, *args], stdout=out,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+
+
 def stop(processes: list[subprocess.Popen]) -> None:
     for p in processes:
         if p.poll() is None:
@@ -185,14 +196,25 @@ def stop(processes: list[subprocess.Popen]) -> None:
 
 
 def cpu_seconds(processes: list[subprocess.Popen]) -> float:
-    """User + system CPU time of the processes so far (Linux /proc)."""
-    total = 0.0
-    for p in processes:
-        try:
-            fields = Path(f"/proc/{p.pid}/stat").read_text().rpartition(")")[2].split()
-        except OSError:
-            continue
-        total += (int(fields[11]) + int(fields[12])) / CLK_TCK
+    """User + system CPU time so far of the processes and of their live descendants
+    (`capeval serve --workers N`'s server processes are children of the one started;
+    Linux /proc)."""
+    stats: dict[int, list[str]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stats[int(entry.name)] = (entry / "stat").read_text().rpartition(")")[2].split()
+            except OSError:
+                continue
+    children: dict[int, list[int]] = {}
+    for pid, fields in stats.items():
+        children.setdefault(int(fields[1]), []).append(pid)
+    total, todo = 0.0, [p.pid for p in processes]
+    while todo:
+        pid = todo.pop()
+        if pid in stats:
+            total += (int(stats[pid][11]) + int(stats[pid][12])) / CLK_TCK
+        todo.extend(children.get(pid, []))
     return total
 
 
@@ -201,7 +223,8 @@ def own_cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def wait_healthy(base: str, server: subprocess.Popen, log: Path, timeout: float = 90) -> None:
+def wait_healthy(base: str, server: subprocess.Popen, log: Path, timeout: float = 90,
+                 path: str = "/api/health") -> None:
     import httpx
 
     deadline = time.monotonic() + timeout
@@ -209,7 +232,7 @@ def wait_healthy(base: str, server: subprocess.Popen, log: Path, timeout: float 
         if server.poll() is not None:
             raise RuntimeError(f"the server exited ({server.returncode}):\n{log.read_text()}")
         try:
-            if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
+            if httpx.get(f"{base}{path}", timeout=2).status_code == 200:
                 return
         except httpx.HTTPError:
             pass
@@ -261,12 +284,14 @@ async def timed(stats: Stats, request, check=None):
 
 async def readers(base: str, n_readers: int, n_requests: int | None, html_every: int,
                   min_entries: int,
-                  until: asyncio.Event | None = None) -> tuple[dict[str, Stats], float]:
+                  until: asyncio.Event | None = None,
+                  api: str = f"/api/challenges/{SLUG}/splits/{SPLIT}/leaderboard"
+                  ) -> tuple[dict[str, Stats], float]:
     """Each reader makes `n_requests` requests, or (n_requests None) requests until
-    `until` is set, at least one; returns the statistics and the seconds taken."""
+    `until` is set, at least one; returns the statistics and the seconds taken.
+    `html_every` -1: the HTML page only."""
     import httpx
 
-    api = f"/api/challenges/{SLUG}/splits/{SPLIT}/leaderboard"
     page = f"/challenges/{SLUG}/leaderboard"
     stats = {"leaderboard JSON": Stats(), "leaderboard HTML": Stats()}
 
@@ -280,14 +305,15 @@ async def readers(base: str, n_readers: int, n_requests: int | None, html_every:
     # One client (one keep-alive connection) per reader, as separate users would have:
     # a single AsyncClient with a pool of hundreds of connections spends far more CPU
     # per request in its pool than the requests themselves cost the client.
-    clients = [httpx.AsyncClient(base_url=base, limits=httpx.Limits(max_connections=1),
-                                 timeout=120) for _ in range(n_readers)]
+    clients = [httpx.AsyncClient(base_url=base, limits=httpx.Limits(
+        max_connections=1, keepalive_expiry=KEEPALIVE_EXPIRY), timeout=120)
+        for _ in range(n_readers)]
 
     async def reader(i: int) -> None:
         client = clients[i]
         j = 0
         while (j < n_requests) if n_requests is not None else (j == 0 or not until.is_set()):
-            if html_every and (i + j) % html_every == 0:
+            if html_every < 0 or (html_every and (i + j) % html_every == 0):
                 await timed(stats["leaderboard HTML"], client.get(page), check_html)
             else:
                 await timed(stats["leaderboard JSON"], client.get(api), check_json)
@@ -315,12 +341,12 @@ async def submitters(base: str, tokens: list[str], files: list[bytes], concurren
                      t_start: float) -> tuple[dict[str, Stats], list[Outcome]]:
     import httpx
 
-    stats = {"upload (POST submissions)": Stats(), "status poll (GET submission)": Stats(),
+    stats = {"upload (POST submissions)": Stats(), "status poll (GET status)": Stats(),
              "publish (POST publication)": Stats()}
     upload_stats, poll_stats, publish_stats = stats.values()
     outcomes = [Outcome() for _ in tokens]
     gate = asyncio.Semaphore(concurrency)
-    limits = httpx.Limits(max_connections=len(tokens) + 1)
+    limits = httpx.Limits(max_connections=len(tokens) + 1, keepalive_expiry=KEEPALIVE_EXPIRY)
     async with httpx.AsyncClient(base_url=base, limits=limits, timeout=120) as client:
         async def team(k: int) -> None:
             auth = {"Authorization": f"Bearer {tokens[k]}"}
@@ -338,10 +364,11 @@ async def submitters(base: str, tokens: list[str], files: list[bytes], concurren
             deadline = time.perf_counter() + timeout
             while True:
                 await asyncio.sleep(poll)
-                response = await timed(poll_stats, client.get(f"/api/submissions/{sub_id}",
-                                                              headers=auth))
+                response = await timed(poll_stats, client.get(
+                    f"/api/submissions/{sub_id}/status", headers=auth))
                 sub = response.json() if response is not None else {"status": "unknown"}
                 if sub["status"] in ("scored", "failed"):
+                    sub = (await client.get(f"/api/submissions/{sub_id}", headers=auth)).json()
                     break
                 if time.perf_counter() > deadline:
                     outcome.status = f"still {sub['status']} after {timeout:.0f} s"
@@ -379,8 +406,8 @@ class Report:
     errors: int = 0
 
 
-def run_backend(backend: str, args, data: Data) -> Report:
-    report = Report(backend)
+def run_backend(backend: str, args, data: Data, processes_n: int = 1) -> Report:
+    report = Report(backend if processes_n == 1 else f"{backend}, {processes_n} server processes")
     folder = Path(tempfile.mkdtemp(prefix="capeval-bench-server-"))
     processes: list[subprocess.Popen] = []
     pg_url = None
@@ -403,7 +430,8 @@ def run_backend(backend: str, args, data: Data) -> Report:
         log = folder / "server.log"
         t0 = time.perf_counter()
         processes.append(start(["serve", "--database-url", url, "--host", "127.0.0.1",
-                                "--port", str(port), "--no-demo"], log))
+                                "--port", str(port), "--no-demo",
+                                "--workers", str(processes_n)], log))
         wait_healthy(base, processes[0], log)
         report.lines.append(f"server start until /api/health answers: "
                             f"{time.perf_counter() - t0:.1f} s")
@@ -425,17 +453,16 @@ def run_backend(backend: str, args, data: Data) -> Report:
                             f"({seed_errors} errors)")
 
         if args.baseline:
-            cpu0, own0 = cpu_seconds(processes), own_cpu_seconds()
-            stats, wall = asyncio.run(readers(base, args.readers, args.requests_per_reader,
-                                              args.html_every, args.published))
-            for kind, s in stats.items():
-                report.rows.append(("readers alone", kind, s, wall))
-            reads = sum(len(s.latencies) for s in stats.values())
-            report.lines.append(f"leaderboard requests (JSON and HTML), readers alone: "
-                                f"{reads / wall:.0f} per second")
-            report.lines.append(f"readers alone: {wall:.1f} s; CPU: server "
-                                f"{cpu_seconds(processes) - cpu0:.1f} s, clients "
-                                f"{own_cpu_seconds() - own0:.1f} s")
+            for phase, html_every in (("JSON readers alone", 0), ("HTML readers alone", -1)):
+                cpu0, own0 = cpu_seconds(processes), own_cpu_seconds()
+                stats, wall = asyncio.run(readers(base, args.readers, args.requests_per_reader,
+                                                  html_every, args.published))
+                for kind, st in stats.items():
+                    if st.latencies:
+                        report.rows.append((phase, kind, st, wall))
+                report.lines.append(f"{phase}: {wall:.1f} s; CPU: server "
+                                    f"{cpu_seconds(processes) - cpu0:.1f} s, clients "
+                                    f"{own_cpu_seconds() - own0:.1f} s")
 
         cpu0, own0 = cpu_seconds(processes), own_cpu_seconds()
 
@@ -517,6 +544,68 @@ def run_backend(backend: str, args, data: Data) -> Report:
             drop_postgres_database(pg_url)
 
 
+# ---------------------------------------------------------------------------- the floor
+
+FLOOR_PATH = "/floor"
+
+
+def floor_app():
+    """The least a FastAPI route can do here: a constant dict, as JSON."""
+    from fastapi import FastAPI
+
+    app = FastAPI()
+    body = {"challenge": SLUG, "split": SPLIT, "entries": []}
+
+    @app.get(FLOOR_PATH)
+    def floor() -> dict:
+        return body
+
+    return app
+
+
+def run_floor(args) -> Report:
+    """The same readers against `floor_app` under uvicorn, in a process of its own."""
+    report = Report("floor: a minimal FastAPI route returning a constant dict")
+    port = free_port()
+    folder = Path(tempfile.mkdtemp(prefix="capeval-bench-floor-"))
+    process = start_script(["--floor-app", str(port)], folder / "floor.log")
+    try:
+        wait_healthy(f"http://127.0.0.1:{port}", process, folder / "floor.log",
+                     path=FLOOR_PATH)
+        stats, wall = asyncio.run(readers(f"http://127.0.0.1:{port}", args.readers,
+                                          args.requests_per_reader, 0, 0, api=FLOOR_PATH))
+        report.rows.append(("floor", "constant dict (JSON)", stats["leaderboard JSON"], wall))
+        report.errors += sum(stats["leaderboard JSON"].errors.values())
+        return report
+    finally:
+        stop([process])
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def rate_and_p99(report: Report, phase: str, kind: str) -> tuple[float, float] | None:
+    for row_phase, row_kind, st, wall in report.rows:
+        if (row_phase, row_kind) == (phase, kind) and st.latencies:
+            return len(st.latencies) / wall, percentile(st.latencies, 99)
+    return None
+
+
+def print_ratios(floor: Report, reports: list[Report]) -> None:
+    """Each server's leaderboard against the floor, measured in this run."""
+    base = rate_and_p99(floor, "floor", "constant dict (JSON)")
+    if base is None:
+        return
+    print(f"\n### against the floor ({base[0]:.0f} req/s, p99 {base[1] * 1000:.0f} ms)\n")
+    print("| server | request | req/s | x floor | p99 ms | p99 x floor |")
+    print("| --- | --- | ---: | ---: | ---: | ---: |")
+    for report in reports:
+        for phase, kind in (("JSON readers alone", "leaderboard JSON"),
+                            ("HTML readers alone", "leaderboard HTML")):
+            got = rate_and_p99(report, phase, kind)
+            if got:
+                print(f"| {report.backend} | {kind} | {got[0]:.0f} | {got[0] / base[0]:.2f} | "
+                      f"{got[1] * 1000:.0f} | {got[1] / base[1]:.2f} |")
+
+
 # ---------------------------------------------------------------------------- output
 
 def print_report(report: Report) -> None:
@@ -575,6 +664,12 @@ def parse_args(argv=None):
                         "as an error")
     parser.add_argument("--workers", type=int, default=2,
                         help="capeval worker processes (PostgreSQL only)")
+    parser.add_argument("--server-processes", default="1,2",
+                        help="PostgreSQL only: run once per count of server processes "
+                        "(capeval serve --workers N), comma-separated")
+    parser.add_argument("--no-floor", dest="floor", action="store_false",
+                        help="skip the floor (a minimal FastAPI route, measured first)")
+    parser.add_argument("--floor-app", type=int, metavar="PORT", help=argparse.SUPPRESS)
     parser.add_argument("--postgres-url", default=os.environ.get("CAPEVAL_TEST_POSTGRES_URL"),
                         help="a PostgreSQL server to use (its database is not touched: the "
                         f"bench creates and drops {BENCH_DB} beside it; default: "
@@ -588,6 +683,10 @@ def parse_args(argv=None):
                         help="keep the temporary folder with the server logs after errors")
     args = parser.parse_args(argv)
     args.published = min(args.published, args.submissions)
+    try:
+        args.server_processes = [int(n) for n in str(args.server_processes).split(",")]
+    except ValueError:
+        parser.error("--server-processes: comma-separated counts, e.g. 1,2")
     for name in ("readers", "requests_per_reader", "submissions", "images",
                  "upload_concurrency", "workers"):
         if getattr(args, name) < 1:
@@ -597,6 +696,12 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.floor_app:
+        import uvicorn
+
+        uvicorn.run(floor_app(), host="127.0.0.1", port=args.floor_app, log_level="warning",
+                    access_log=False)
+        return 0
     if not (args.data / "captions_val2014.json").is_file():
         print(f"no COCO val2014 data in {args.data} (set CAPEVAL_COCO_DATA or --data)",
               file=sys.stderr)
@@ -612,10 +717,19 @@ def main(argv=None) -> int:
           f"data loaded in {time.perf_counter() - t0:.1f} s", flush=True)
     backends = ("sqlite", "postgresql") if args.backend == "both" else (args.backend,)
     total = 0
+    floor = run_floor(args) if args.floor else None
+    if floor is not None:
+        print_report(floor)
+        total += floor.errors
+    reports = []
     for backend in backends:
-        report = run_backend(backend, args, data)
-        print_report(report)
-        total += report.errors
+        for n in (args.server_processes if backend == "postgresql" else [1]):
+            report = run_backend(backend, args, data, n)
+            print_report(report)
+            reports.append(report)
+            total += report.errors
+    if floor is not None:
+        print_ratios(floor, reports)
     print(f"\ntotal errors: {total}; whole run {time.perf_counter() - t0:.1f} s")
     return 1 if total else 0
 

@@ -31,13 +31,16 @@ def test_bench_server_load_tiny(coco_data_dir):
     text = run_bench(coco_data_dir, "--readers", "5", "--requests-per-reader", "4",
                      "--submissions", "2", "--published", "2", "--images", "50")
     assert "| phase | request | n | errors | req/s | p50 ms |" in text, text
-    for phase, kind in [("readers alone", "leaderboard JSON"),
-                        ("readers alone", "leaderboard HTML"),
+    for phase, kind in [("floor", r"constant dict \(JSON\)"),
+                        ("JSON readers alone", "leaderboard JSON"),
+                        ("HTML readers alone", "leaderboard HTML"),
                         ("readers \\+ uploads", "leaderboard JSON"),
                         ("readers \\+ uploads", r"upload \(POST submissions\)"),
                         ("readers \\+ uploads", r"publish \(POST publication\)")]:
         assert re.search(ROW.format(phase=phase, kind=kind), text), (phase, kind, text)
     assert "submissions: 2 of 2 scored" in text, text
+    assert re.search(r"\| sqlite \| leaderboard JSON \| \d+ \| [\d.]+ \| \d+ \| [\d.]+ \|",
+                     text), text  # each server's figures as ratios to the floor
     assert "leaderboard at the end: 2 entries" in text, text
     assert "total errors: 0;" in text, text
 

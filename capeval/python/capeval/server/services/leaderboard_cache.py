@@ -85,6 +85,16 @@ class LeaderboardCache:
             self._version, self._checked = version, now
         return version
 
+    def peek(self, key: Hashable) -> tuple[int, Any] | None:
+        """(version, value) of `key` when it is kept and the counter was read less than
+        `check_seconds` ago and has not moved; None otherwise. Never touches the
+        database, so an async route can answer from it in the event loop."""
+        with self._lock:
+            if self._clock() - self._checked >= self._check_seconds:
+                return None
+            hit = self._values.get(key)
+            return hit if hit is not None and hit[0] == self._version else None
+
     def get(self, key: Hashable, compute: Callable[[Session], T]) -> tuple[int, T]:
         """(version, value) of `key`: the kept value while the counter has not moved,
         else `compute(session)` (once per key at a time: concurrent requests for a stale

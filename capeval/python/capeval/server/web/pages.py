@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
+import anyio
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
 from markupsafe import Markup
@@ -56,7 +57,7 @@ def challenge_page(slug: str, request: Request, session: SessionDep,
 
 
 @router.get("/challenges/{slug}/leaderboard", response_class=HTMLResponse)
-def leaderboard_page(slug: str, request: Request, split: str | None = None,
+async def leaderboard_page(slug: str, request: Request, split: str | None = None,
                      reference_set: str | None = None, sort: str = DEFAULT_SORT,
                      order: str = "desc"):
     """The leaderboard, its table rendered once per change (the same for everyone) and
@@ -76,10 +77,15 @@ def leaderboard_page(slug: str, request: Request, split: str | None = None,
                                descending=descending)
         return challenge.title, Markup(body)
 
-    _, (title, body) = request.app.state.leaderboards.get(
-        ("html", slug, split, reference_set, sort, descending), compute)
-    return render(request, "leaderboard.html", cheap_page_principal(request), title=title,
-                  body=body)
+    cache = request.app.state.leaderboards
+    key = ("html", slug, split, reference_set, sort, descending)
+    # Answered in the event loop while current; the database only in a worker thread.
+    hit = cache.peek(key) or await anyio.to_thread.run_sync(cache.get, key, compute)
+    title, body = hit[1]
+    principal = (ANONYMOUS if COOKIE not in request.cookies
+                 else await anyio.to_thread.run_sync(cheap_page_principal, request))
+    request.state.principal = principal
+    return render(request, "leaderboard.html", principal, title=title, body=body)
 
 
 @router.get("/signin", response_class=HTMLResponse)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 from typing import Annotated, Literal
 
+import anyio
 from fastapi import APIRouter, HTTPException, Query, Request, Response
 
 from capeval.server import crud
@@ -29,7 +30,7 @@ def get_challenge(slug: str, session: SessionDep) -> ChallengeOut:
 
 @router.get("/challenges/{slug}/splits/{split}/leaderboard", response_model=LeaderboardOut,
             responses={304: {"description": "unchanged since the ETag sent as If-None-Match"}})
-def get_leaderboard(
+async def get_leaderboard(
         slug: str, split: str, request: Request,
         reference_set: Annotated[str | None, Query(
             description="c5, c40, ... (default: the split's first)")] = None,
@@ -39,7 +40,7 @@ def get_leaderboard(
     memory until a leaderboard changes; send the ETag back as If-None-Match to get a 304
     while it has not."""
 
-    def compute(session) -> bytes:
+    def compute(session) -> tuple[str, bytes]:
         challenge = crud.challenge_or_404(session, slug)
         the_split = crud.split_or_404(challenge, split)
         rs = crud.reference_set_or_404(the_split, reference_set)
@@ -48,12 +49,15 @@ def get_leaderboard(
                                   descending=order == "desc")
         except ValueError as error:
             raise HTTPException(422, str(error)) from None
-        return LeaderboardOut(challenge=slug, split=split, reference_set=rs.name, sort=sort,
+        body = LeaderboardOut(challenge=slug, split=split, reference_set=rs.name, sort=sort,
                               entries=entries).model_dump_json().encode()
+        return f'"{hashlib.blake2b(body, digest_size=12).hexdigest()}"', body
 
-    _, body = request.app.state.leaderboards.get(
-        ("json", slug, split, reference_set, sort, order), compute)
-    etag = f'"{hashlib.blake2b(body, digest_size=12).hexdigest()}"'
+    cache = request.app.state.leaderboards
+    key = ("json", slug, split, reference_set, sort, order)
+    # Answered in the event loop while current; the database only in a worker thread.
+    hit = cache.peek(key) or await anyio.to_thread.run_sync(cache.get, key, compute)
+    etag, body = hit[1]
     headers = {"ETag": etag, "Cache-Control": "no-cache"}
     if etag in request.headers.get("if-none-match", ""):
         return Response(status_code=304, headers=headers)
