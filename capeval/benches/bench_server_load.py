@@ -263,6 +263,56 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[rank - 1]
 
 
+class RawResponse:
+    def __init__(self, status_code: int, content: bytes) -> None:
+        self.status_code, self.content = status_code, content
+
+    def json(self):
+        return json.loads(self.content)
+
+
+class RawClient:
+    """The least a keep-alive HTTP/1.1 client can do: GET on one connection, read the
+    status line, the headers and Content-Length bytes. The readers use it so that the
+    load generator, which shares the machine's cores with the server, spends as little
+    of them as it can (httpx took about 2.6 ms of CPU a request here, this about a
+    tenth; the same client reads the floor and the server, so their ratio is fair)."""
+
+    def __init__(self, base: str) -> None:
+        host, _, port = base.removeprefix("http://").partition(":")
+        self.host, self.port = host, int(port)
+        self.reader = self.writer = None
+
+    async def get(self, path: str) -> RawResponse:
+        for attempt in (0, 1):
+            if self.writer is None:
+                self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+                attempt = 1  # a fresh connection: its failure is the answer
+            try:
+                self.writer.write(f"GET {path} HTTP/1.1\r\nHost: {self.host}\r\n\r\n".encode())
+                head = await self.reader.readuntil(b"\r\n\r\n")
+                break
+            except (ConnectionError, asyncio.IncompleteReadError):
+                await self.aclose()
+                if attempt:
+                    raise
+        lines = head.decode("latin-1").split("\r\n")
+        status = int(lines[0].split()[1])
+        headers = dict(line.split(": ", 1) for line in lines[1:] if ": " in line)
+        length = {k.lower(): v for k, v in headers.items()}.get("content-length")
+        if length is None:
+            raise ValueError("an answer without Content-Length")
+        content = await self.reader.readexactly(int(length))
+        if headers.get("connection", "").lower() == "close":
+            await self.aclose()
+        return RawResponse(status, content)
+
+    async def aclose(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.reader = self.writer = None
+
+
 async def timed(stats: Stats, request, check=None):
     """Run the request coroutine; record its latency and any error; the response or None."""
     import httpx
@@ -270,7 +320,7 @@ async def timed(stats: Stats, request, check=None):
     t0 = time.perf_counter()
     try:
         response = await request
-    except httpx.HTTPError as error:
+    except (httpx.HTTPError, OSError, asyncio.IncompleteReadError, ValueError) as error:
         stats.add(time.perf_counter() - t0, type(error).__name__)
         return None
     seconds = time.perf_counter() - t0
@@ -290,24 +340,19 @@ async def readers(base: str, n_readers: int, n_requests: int | None, html_every:
     """Each reader makes `n_requests` requests, or (n_requests None) requests until
     `until` is set, at least one; returns the statistics and the seconds taken.
     `html_every` -1: the HTML page only."""
-    import httpx
-
     page = f"/challenges/{SLUG}/leaderboard"
     stats = {"leaderboard JSON": Stats(), "leaderboard HTML": Stats()}
 
     def check_json(response):
-        entries = response.json()["entries"]
-        return None if len(entries) >= min_entries else f"{len(entries)} entries"
+        # Each entry has one "team" key; counting them costs less than parsing.
+        entries = response.content.count(b'"team":')
+        return None if entries >= min_entries else f"{entries} entries"
 
     def check_html(response):
         return None if b"team-" in response.content or not min_entries else "no entries"
 
-    # One client (one keep-alive connection) per reader, as separate users would have:
-    # a single AsyncClient with a pool of hundreds of connections spends far more CPU
-    # per request in its pool than the requests themselves cost the client.
-    clients = [httpx.AsyncClient(base_url=base, limits=httpx.Limits(
-        max_connections=1, keepalive_expiry=KEEPALIVE_EXPIRY), timeout=120)
-        for _ in range(n_readers)]
+    # One client (one keep-alive connection) per reader, as separate users would have.
+    clients = [RawClient(base) for _ in range(n_readers)]
 
     async def reader(i: int) -> None:
         client = clients[i]

@@ -127,26 +127,47 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
 
     app.add_exception_handler(SignInFirst, signin_redirect)
 
-    app.middleware("http")(_log_requests)
+    app.add_middleware(RequestLog)
     app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + 1024 * 1024)
     return app
 
 
-async def _log_requests(request: Request, call_next):
-    request_id = request.headers.get("x-request-id") or uuid.uuid4().hex[:16]
-    start = time.perf_counter()
-    status = 500
-    try:
-        response = await call_next(request)
-        status = response.status_code
-        response.headers["x-request-id"] = request_id
-        return response
-    finally:
-        principal = getattr(request.state, "principal", None)
-        log.info("%s %s %s", request.method, request.url.path, status, extra={
-            "request_id": request_id, "method": request.method, "path": request.url.path,
-            "status": status, "ms": round((time.perf_counter() - start) * 1000, 1),
-            "team": getattr(principal, "team_name", None)})
+class RequestLog:
+    """One log line per request (method, path, status, ms, request id, team) and the
+    request id on the answer: a plain ASGI middleware, as Starlette's `@app.middleware`
+    wrappers cost a task and memory streams a request (a third of a cached leaderboard's
+    time in the load bench)."""
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        given = dict(scope["headers"]).get(b"x-request-id")
+        request_id = given.decode("latin-1") if given else uuid.uuid4().hex[:16]
+        start = time.perf_counter()
+        status = 500
+
+        async def send_with_id(message):
+            nonlocal status
+            if message["type"] == "http.response.start":
+                status = message["status"]
+                message = {**message, "headers": [*message.get("headers", []),
+                                                  (b"x-request-id", request_id.encode())]}
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_with_id)
+        finally:
+            if log.isEnabledFor(logging.INFO):
+                # request.state is scope["state"]: the principal, when a route set one.
+                principal = scope.get("state", {}).get("principal")
+                method, path = scope["method"], scope["path"]
+                log.info("%s %s %s", method, path, status, extra={
+                    "request_id": request_id, "method": method, "path": path,
+                    "status": status, "ms": round((time.perf_counter() - start) * 1000, 1),
+                    "team": getattr(principal, "team_name", None)})
 
 
 class BodyLimit:
