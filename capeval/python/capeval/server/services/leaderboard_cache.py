@@ -62,6 +62,7 @@ class LeaderboardCache:
         self._check_seconds = check_seconds
         self._clock = clock
         self._lock = threading.Lock()
+        self._reading = threading.Lock()
         self._version = -1
         self._checked = float("-inf")
         self._values: dict[Hashable, tuple[int, Any]] = {}
@@ -74,16 +75,21 @@ class LeaderboardCache:
             self._checked = float("-inf")
 
     def version(self) -> int:
-        """The counter as of at most `check_seconds` ago."""
-        now = self._clock()
+        """The counter as of at most `check_seconds` ago: read by one thread at a time
+        (the others, the crowd whose check fell due together, wait for its answer)."""
         with self._lock:
-            if now - self._checked < self._check_seconds:
+            if self._clock() - self._checked < self._check_seconds:
                 return self._version
-        with self._sessions() as session:
-            version = current_version(session)
-        with self._lock:
-            self._version, self._checked = version, now
-        return version
+        with self._reading:
+            with self._lock:
+                if self._clock() - self._checked < self._check_seconds:
+                    return self._version  # read while this thread waited
+            now = self._clock()
+            with self._sessions() as session:
+                version = current_version(session)
+            with self._lock:
+                self._version, self._checked = version, now
+            return version
 
     def peek(self, key: Hashable) -> tuple[int, Any] | None:
         """(version, value) of `key` when it is kept and the counter was read less than
