@@ -284,22 +284,12 @@ def _score(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
     else:
         print(f"{len(report.image_ids)} images scored")
-        if intervals is None:
-            print(report.table())
-        else:
-            print(_table_with_intervals(report, intervals))
+        print(report.table(intervals))
+        if intervals is not None:
             print(f"(95% intervals: {args.resamples} bootstrap resamples of the images, "
                   f"seed {args.seed})")
         print(report.signature)
     return EXIT_OK
-
-
-def _table_with_intervals(report: Report, intervals) -> str:
-    width = max(len(DISPLAY_NAMES.get(k, k)) for k in report.scores)
-    return "\n".join(
-        f"{DISPLAY_NAMES.get(k, k):<{width}}  {v:.4f}  "
-        f"[{intervals[k].lower:.4f}, {intervals[k].upper:.4f}]"
-        for k, v in report.scores.items())
 
 
 def _compare(args: argparse.Namespace) -> int:

@@ -80,7 +80,10 @@ class COCOEvalCap:
         self.coco = coco
         self.cocoRes = cocoRes
         self.verbose = verbose
-        self.metrics = _chosen_metrics(metrics)
+        # The default is every metric the official computes that can run here; the Spice
+        # found able to is the one that scores.
+        self._spice = _spice_if_it_runs() if metrics is None else None
+        self.metrics = _chosen_metrics(metrics, with_spice=self._spice is not None)
         self._references = io.load_references(coco)
         self._results = io.load_results(_results_of(cocoRes))
         self.params: dict[str, list[int]] = {"image_id": list(self._references)}
@@ -112,7 +115,7 @@ class COCOEvalCap:
         if self.verbose:
             print("tokenization...")
             print(f"computing {', '.join(_shown_names(self.metrics))} scores...")
-        report = evaluate(references, results, self.metrics)
+        report = evaluate(references, results, self.metrics, spice=self._spice)
         self.eval = {m: report.scores[m] for m in keys}
         self.imgToEval = {
             i: {"image_id": i, **{m: report.per_image[i][m] for m in keys}}
@@ -127,11 +130,11 @@ class COCOEvalCap:
                 print(f"{m}: {self.eval[m]:0.3f}")
 
 
-def _chosen_metrics(names: Iterable[str] | None) -> list[str]:
+def _chosen_metrics(names: Iterable[str] | None, with_spice: bool = False) -> list[str]:
     """capeval's metric names for `names`, in report order (for None: the core's, and
-    SPICE where it can run, as the official evaluates them all)."""
+    SPICE `with_spice`, as the official evaluates them all)."""
     if names is None:
-        return [*metric_registry.CORE_NAMES, *(["spice"] if _spice_runs() else [])]
+        return [*metric_registry.CORE_NAMES, *(["spice"] if with_spice else [])]
     if isinstance(names, str):
         names = [names]
     wanted = set()
@@ -146,16 +149,15 @@ def _chosen_metrics(names: Iterable[str] | None) -> list[str]:
     return [m for m in metric_registry.NAMES if m in wanted]
 
 
-def _spice_runs() -> bool:
+def _spice_if_it_runs() -> Any:
+    """A `capeval.spice.Spice` when SPICE can run here, else None."""
+    from capeval.spice import Spice
     from capeval.spice_resources import SpiceUnavailableError
 
     try:
-        from capeval.spice import Spice
-
-        Spice()
+        return Spice()
     except SpiceUnavailableError:
-        return False
-    return True
+        return None
 
 
 def _labels() -> str:

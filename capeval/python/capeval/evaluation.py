@@ -6,10 +6,13 @@ import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from capeval import _core, io, metric_registry
 from capeval.metrics import METRICS, BleuScore, BleuStatistics, Meteor, Metric
+
+if TYPE_CHECKING:  # capeval.spice imports this module's neighbours; SPICE loads on use
+    from capeval.spice import SpiceScore
 
 #: The package version: Cargo.toml's, compiled into the core.
 __version__: str = _core.__version__
@@ -46,7 +49,7 @@ class Report:
     #: BLEU's score with its statistics (None when BLEU was not computed).
     bleu: BleuScore | None = field(default=None, repr=False)
     #: SPICE's score with each image's categories (None when SPICE was not computed).
-    spice: Any = field(default=None, repr=False)
+    spice: SpiceScore | None = field(default=None, repr=False)
     #: Per metric name, its result keys and what resampling recomputes them from
     #: (`Score.resampling_statistics`): what `capeval.significance` works on.
     resampling: dict[str, tuple[tuple[str, ...], tuple[str, Any]]] = field(
@@ -87,10 +90,14 @@ class Report:
             out["per_image"] = per_image_records(self)
         return out
 
-    def table(self) -> str:
-        """The corpus scores as an aligned two-column text table."""
+    def table(self, intervals: Mapping[str, Any] | None = None) -> str:
+        """The corpus scores as an aligned text table; with `intervals` (key -> an
+        estimate with `lower` and `upper`, `capeval.significance`) a third column."""
         width = max(len(DISPLAY_NAMES.get(k, k)) for k in self.scores)
-        lines = [f"{DISPLAY_NAMES.get(k, k):<{width}}  {v:.4f}" for k, v in self.scores.items()]
+        lines = [f"{DISPLAY_NAMES.get(k, k):<{width}}  {v:.4f}"
+                 + (f"  [{intervals[k].lower:.4f}, {intervals[k].upper:.4f}]" if intervals
+                    else "")
+                 for k, v in self.scores.items()]
         return "\n".join(lines)
 
 

@@ -19,6 +19,7 @@ import weakref
 from collections.abc import Callable, Hashable
 from typing import Any, TypeVar
 
+import anyio
 from sqlalchemy import event, select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -100,6 +101,11 @@ class LeaderboardCache:
                 return None
             hit = self._values.get(key)
             return hit if hit is not None and hit[0] == self._version else None
+
+    async def aget(self, key: Hashable, compute: Callable[[Session], T]) -> tuple[int, T]:
+        """`get` for an async route: answered in the event loop while the kept value is
+        current (`peek`), the database work only in a worker thread."""
+        return self.peek(key) or await anyio.to_thread.run_sync(self.get, key, compute)
 
     def get(self, key: Hashable, compute: Callable[[Session], T]) -> tuple[int, T]:
         """(version, value) of `key`: the kept value while the counter has not moved,

@@ -40,14 +40,19 @@ class StatusNow:
                 "updated_at": self.updated_at.isoformat()}
 
 
+#: What a status is read from: the submission's row alone, by its key.
+_COLUMNS = (Submission.id, Submission.status, Submission.reason, Submission.updated_at)
+
+
+def _status(row) -> StatusNow:
+    return StatusNow(row.id, str(row.status), row.reason, row.updated_at)
+
+
 def status_of(session: Session, submission_id: int) -> tuple[int, StatusNow] | None:
     """(team id, status) of one submission, from its row alone; None if there is none."""
-    row = session.execute(
-        select(Submission.team_id, Submission.status, Submission.reason, Submission.updated_at)
-        .where(Submission.id == submission_id)).first()
-    if row is None:
-        return None
-    return row.team_id, StatusNow(submission_id, str(row.status), row.reason, row.updated_at)
+    row = session.execute(select(Submission.team_id, *_COLUMNS)
+                          .where(Submission.id == submission_id)).first()
+    return None if row is None else (row.team_id, _status(row))
 
 
 class StatusWatcher:
@@ -63,10 +68,8 @@ class StatusWatcher:
 
     def _read(self, ids: list[int]) -> dict[int, StatusNow]:
         with self._sessions() as session:
-            rows = session.execute(
-                select(Submission.id, Submission.status, Submission.reason,
-                       Submission.updated_at).where(Submission.id.in_(ids))).all()
-        return {r.id: StatusNow(r.id, str(r.status), r.reason, r.updated_at) for r in rows}
+            rows = session.execute(select(*_COLUMNS).where(Submission.id.in_(ids))).all()
+        return {r.id: _status(r) for r in rows}
 
     async def run(self) -> None:
         """Read the watched statuses every interval, for as long as the server runs."""

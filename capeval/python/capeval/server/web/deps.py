@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import anyio
 from fastapi import Depends, Form, HTTPException, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
@@ -46,16 +47,18 @@ def page_principal(request: Request, session: SessionDep) -> Principal:
 PagePrincipal = Annotated[Principal, Depends(page_principal)]
 
 
-def cheap_page_principal(request: Request) -> Principal:
+async def cheap_page_principal(request: Request) -> Principal:
     """Who is asking, for a page that needs no session of its own (a cached leaderboard):
     anonymous visitors, the crowd of a deadline, cost no database work; a signed-in one
-    one token look-up."""
+    one token look-up, in a worker thread."""
     token = request.cookies.get(COOKIE)
-    if not token:
-        principal = ANONYMOUS
-    else:
-        with request.app.state.sessions() as session:
-            principal = principal_for(session, token)
+    principal = ANONYMOUS
+    if token:
+        def look_up() -> Principal:
+            with request.app.state.sessions() as session:
+                return principal_for(session, token)
+
+        principal = await anyio.to_thread.run_sync(look_up)
     request.state.principal = principal
     return principal
 

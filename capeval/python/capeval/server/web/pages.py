@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from typing import Annotated
 
-import anyio
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
 from markupsafe import Markup
@@ -77,15 +76,10 @@ async def leaderboard_page(slug: str, request: Request, split: str | None = None
                                descending=descending)
         return challenge.title, Markup(body)
 
-    cache = request.app.state.leaderboards
-    key = ("html", slug, split, reference_set, sort, descending)
-    # Answered in the event loop while current; the database only in a worker thread.
-    hit = cache.peek(key) or await anyio.to_thread.run_sync(cache.get, key, compute)
-    title, body = hit[1]
-    principal = (ANONYMOUS if COOKIE not in request.cookies
-                 else await anyio.to_thread.run_sync(cheap_page_principal, request))
-    request.state.principal = principal
-    return render(request, "leaderboard.html", principal, title=title, body=body)
+    _, (title, body) = await request.app.state.leaderboards.aget(
+        ("html", slug, split, reference_set, sort, descending), compute)
+    return render(request, "leaderboard.html", await cheap_page_principal(request),
+                  title=title, body=body)
 
 
 @router.get("/signin", response_class=HTMLResponse)

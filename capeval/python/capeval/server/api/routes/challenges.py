@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 from typing import Annotated, Literal
 
-import anyio
 from fastapi import APIRouter, HTTPException, Query, Request, Response
 
 from capeval.server import crud
@@ -53,11 +52,8 @@ async def get_leaderboard(
                               entries=entries).model_dump_json().encode()
         return f'"{hashlib.blake2b(body, digest_size=12).hexdigest()}"', body
 
-    cache = request.app.state.leaderboards
-    key = ("json", slug, split, reference_set, sort, order)
-    # Answered in the event loop while current; the database only in a worker thread.
-    hit = cache.peek(key) or await anyio.to_thread.run_sync(cache.get, key, compute)
-    etag, body = hit[1]
+    _, (etag, body) = await request.app.state.leaderboards.aget(
+        ("json", slug, split, reference_set, sort, order), compute)
     headers = {"ETag": etag, "Cache-Control": "no-cache"}
     if etag in request.headers.get("if-none-match", ""):
         return Response(status_code=304, headers=headers)
