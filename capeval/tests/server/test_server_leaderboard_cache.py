@@ -4,6 +4,8 @@ PostgreSQL database seeing each other's publications within a second."""
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
 import json
 import os
 import subprocess
@@ -19,7 +21,11 @@ from test_server_faults import free_port
 
 from capeval.server.models import LeaderboardVersion, Publication, Submission, Team
 from capeval.server.services import admin
-from capeval.server.services.leaderboard_cache import LeaderboardCache, current_version
+from capeval.server.services.leaderboard_cache import (
+    IN_USE_SECONDS,
+    LeaderboardCache,
+    current_version,
+)
 from capeval.server.services.leaderboards import publish
 from capeval.server.services.scoring import score_submission
 
@@ -80,6 +86,127 @@ def test_the_cache_recomputes_only_when_the_counter_moves(sessions):
     with sessions.begin() as session:
         session.add(Team(name="eta"))
     assert cache.get("teams", compute)[1] == ["eta", "zeta"]
+
+
+def _run(coroutine):
+    """asyncio.run in a thread of its own (the browser tests leave a loop in this one)."""
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coroutine).result()
+
+
+def _teams(computed: list):
+    def compute(session):
+        computed.append(1)
+        return sorted(t.name for t in session.query(Team))
+    return compute
+
+
+def test_the_reader_task_renews_the_leaderboards_in_use_before_any_request(sessions):
+    """Requests never wait for the database while a leaderboard is kept: the reader task
+    reads the counter, and when it moved recomputes what is in use, ahead of requests."""
+    computed: list = []
+    compute = _teams(computed)
+    cache = LeaderboardCache(sessions, check_seconds=0.05)
+
+    async def scenario():
+        assert (await cache.aget("teams", compute))[1] == []
+        task = asyncio.get_running_loop().create_task(cache.run())
+        try:
+            with sessions.begin() as session:  # raw statements: no leaderboard change seen
+                session.connection().execute(LeaderboardVersion.__table__.update().values(
+                    value=LeaderboardVersion.value + 1))
+                session.connection().execute(Team.__table__.insert().values(name="zeta"))
+            for _ in range(100):
+                await asyncio.sleep(0.02)
+                if len(computed) == 2:
+                    break
+            # Recomputed by the task, not by a request; and now answered from memory.
+            assert len(computed) == 2
+            assert cache.peek("teams")[1] == ["zeta"]
+            for _ in range(5):  # the counter has not moved again: nothing recomputed
+                await asyncio.sleep(0.05)
+                assert cache.peek("teams") is not None
+            assert len(computed) == 2
+        finally:
+            task.cancel()
+
+    _run(scenario())
+
+
+def test_a_change_committed_here_is_in_memory_when_the_commit_returns(sessions):
+    """The committing request waits for the leaderboards in use to be recomputed, so its
+    client sees its change at once and no other request has to wait for it."""
+    computed: list = []
+    compute = _teams(computed)
+    now = [0.0]
+    cache = LeaderboardCache(sessions, clock=lambda: now[0])
+    assert cache.get("teams", compute)[1] == []
+    with sessions.begin() as session:
+        session.add(Team(name="eta"))
+    assert cache.peek("teams")[1] == ["eta"] and len(computed) == 2
+    # Leaderboards nobody asked for lately are left to the requests that want them.
+    now[0] += IN_USE_SECONDS + 1
+    with sessions.begin() as session:
+        session.add(Team(name="theta"))
+    assert cache.peek("teams") is None
+    assert cache.get("teams", compute)[1] == ["eta", "theta"] and len(computed) == 3
+
+
+def test_a_reading_made_while_a_change_was_committed_here_is_not_trusted(
+        sessions, monkeypatch):
+    from capeval.server.services import leaderboard_cache
+
+    cache = LeaderboardCache(sessions)
+    assert cache.get("teams", _teams([]))[1] == []
+    read = leaderboard_cache.current_version
+
+    def read_then_a_local_commit(session):
+        version = read(session)
+        cache.expire()  # a change committed in this process after the row was read
+        return version
+
+    monkeypatch.setattr(leaderboard_cache, "current_version", read_then_a_local_commit)
+    cache.refresh()
+    assert cache.peek("teams") is None  # the next request reads the counter itself
+
+
+def test_a_crowd_at_a_cold_leaderboard_takes_one_thread_not_one_each(sessions):
+    calls = []
+
+    class Counted(LeaderboardCache):
+        def get(self, key, compute):
+            calls.append(key)
+            time.sleep(0.05)  # a computation slow enough for the crowd to gather
+            return super().get(key, compute)
+
+    cache = Counted(sessions)
+
+    async def crowd():
+        return await asyncio.gather(*(cache.aget("teams", _teams([])) for _ in range(50)))
+
+    answers = _run(crowd())
+    assert calls == ["teams"] and all(a == answers[0] for a in answers)
+
+
+def test_the_reader_task_computes_the_leaderboards_asked_first_at_start_up(sessions):
+    computed: list = []
+    cache = LeaderboardCache(sessions, check_seconds=0.05)
+
+    def asked_first(session):
+        assert session.query(Team).count() == 0  # a session to list them from
+        return [("teams", _teams(computed)), ("broken", lambda session: 1 / 0)]
+
+    async def start():
+        task = asyncio.get_running_loop().create_task(cache.run(warm=asked_first))
+        for _ in range(100):
+            await asyncio.sleep(0.02)
+            if cache.peek("teams"):
+                break
+        task.cancel()
+
+    _run(start())
+    assert cache.peek("teams")[1] == [] and computed == [1]
+    assert cache.peek("broken") is None  # its error is left to the request that asks
 
 
 def test_the_json_leaderboard_has_an_etag_and_answers_304_while_unchanged(server):

@@ -27,6 +27,7 @@ from fastapi_offline import FastAPIOffline
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from capeval.evaluation import __version__
+from capeval.server import crud
 from capeval.server.api.routes import admin, campaigns, challenges, health, submissions
 from capeval.server.core.config import Settings, load_settings
 from capeval.server.core.db import (
@@ -38,6 +39,7 @@ from capeval.server.core.db import (
 from capeval.server.core.logs import configure_logging
 from capeval.server.queues import InProcessQueue, ProcrastinateQueue, ScoringQueue
 from capeval.server.services.leaderboard_cache import LeaderboardCache
+from capeval.server.services.leaderboards import DEFAULT_SORT
 from capeval.server.services.scoring import ScoringLimits, check_meteor_resources, check_spice
 from capeval.server.services.status_watcher import StatusWatcher
 from capeval.server.services.submissions import SubmissionRefused
@@ -82,14 +84,21 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
         app.state.status_watcher = StatusWatcher(app.state.sessions)
         app.state.queue = make_queue(settings, app.state.sessions)
         recovered = app.state.queue.recover()
-        watching = asyncio.get_running_loop().create_task(app.state.status_watcher.run())
+        # One task per process reads what may have changed, for all the requests.
+        loop = asyncio.get_running_loop()
+        watching = [loop.create_task(app.state.status_watcher.run()),
+                    loop.create_task(app.state.leaderboards.run(warm=leaderboards_asked_first))]
         log.info("capeval server ready", extra={
             "database": engine.url.render_as_string(hide_password=True),
             "queue": settings.queue_kind, "recovered_jobs": recovered})
         try:
             yield
         finally:
-            watching.cancel()
+            for task in watching:
+                task.cancel()
+            # A task cancelled in a worker thread ends when the thread's query does: wait
+            # for it, so that no query outlives the engine (or a test's database).
+            await asyncio.gather(*watching, return_exceptions=True)
             app.state.queue.close()
             engine.dispose()
 
@@ -130,6 +139,18 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
     app.add_middleware(RequestLog)
     app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + 1024 * 1024)
     return app
+
+
+def leaderboards_asked_first(session):
+    """Each split's leaderboard in its default ranking, JSON and page: what a crowd at a
+    deadline reloads (computed at start-up, and again ahead of requests at each change)."""
+    for challenge in crud.challenges(session):
+        if challenge.splits:
+            yield pages.html_leaderboard(challenge.slug, None, None, DEFAULT_SORT, True)
+        for split in challenge.splits:
+            yield challenges.json_leaderboard(challenge.slug, split.name, None, DEFAULT_SORT,
+                                              "desc")
+            yield pages.html_leaderboard(challenge.slug, split.name, None, DEFAULT_SORT, True)
 
 
 class RequestLog:

@@ -5,18 +5,22 @@ written, a submission's method, description or paper edited, a reference set add
 its human baseline set, a team, split or challenge renamed) bumps one counter in the
 database in the transaction that makes it: a `before_flush` hook on every session
 (models.py), so no code path can forget. Each process keeps the leaderboards it has
-computed with the counter they were computed at, and reads the counter at most every
-`CHECK_SECONDS` (one row by its primary key): every process serves a change within that
-time, whichever process or worker made it, with no database round trip on the requests
-in between.
+computed with the counter they were computed at, and one task per process (`run`) reads
+the counter every `CHECK_SECONDS` (one row by its primary key): every process serves a
+change within that time, whichever process or worker made it, and a request for a kept
+leaderboard never waits for the database. (When each request due after a check read the
+counter itself, the whole crowd of readers went through the thread pool at each check:
+200 readers waited 300 ms there twice a second, the p99 of the load bench.)
 """
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import threading
 import time
 import weakref
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterable
 from typing import Any, TypeVar
 
 import anyio
@@ -25,8 +29,22 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from capeval.server.models import LEADERBOARDS_CHANGED, LeaderboardVersion
 
-#: How stale a process's view of the counter may be, in seconds.
+log = logging.getLogger("capeval.server")
+
+#: How often a process reads the counter, in seconds.
 CHECK_SECONDS = 0.5
+#: The oldest reading a request answers from memory with: when the reader task falls
+#: this far behind (a slow database), requests read the counter themselves.
+MAX_AGE_SECONDS = 1.0
+#: When the counter has moved, the reader task recomputes the leaderboards asked for in
+#: the last `IN_USE_SECONDS`, for at most `RECOMPUTE_SECONDS`, before it serves the new
+#: counter: requests go on getting the previous leaderboard meanwhile instead of all
+#: waiting for the first that computes it (the rest are computed on demand).
+IN_USE_SECONDS = 60.0
+RECOMPUTE_SECONDS = 0.25
+#: At start-up the reader task computes the leaderboards a crowd asks for first, for at
+#: most this long, so that after a restart the first wave does not queue behind them.
+WARM_SECONDS = 5.0
 #: Leaderboards kept per process (challenge x split x reference set x sort x order).
 MAX_ENTRIES = 2048
 
@@ -35,10 +53,10 @@ _CACHES: weakref.WeakSet[LeaderboardCache] = weakref.WeakSet()
 
 
 @event.listens_for(Session, "after_commit")
-def _expire_after_a_change(session: Session) -> None:
+def _renew_after_a_change(session: Session) -> None:
     if session.info.pop(LEADERBOARDS_CHANGED, False):
         for cache in list(_CACHES):
-            cache.expire()
+            cache.changed_through(session)
 
 
 @event.listens_for(Session, "after_rollback")
@@ -58,60 +76,170 @@ class LeaderboardCache:
     """Values computed from the database, kept until the counter moves."""
 
     def __init__(self, sessions: sessionmaker[Session], check_seconds: float = CHECK_SECONDS,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 max_age_seconds: float = MAX_AGE_SECONDS) -> None:
         self._sessions = sessions
         self._check_seconds = check_seconds
+        self._max_age = max(max_age_seconds, check_seconds)
         self._clock = clock
         self._lock = threading.Lock()
         self._reading = threading.Lock()
         self._version = -1
         self._checked = float("-inf")
+        self._expiries = 0  # changes committed in this process so far
         self._values: dict[Hashable, tuple[int, Any]] = {}
         self._computing: dict[Hashable, threading.Lock] = {}
+        self._computers: dict[Hashable, Callable[[Session], Any]] = {}
+        self._used: dict[Hashable, float] = {}  # key -> when it was last asked for
+        # key -> the computation async requests for it wait on together (per event loop)
+        self._pending: dict[Hashable, tuple[asyncio.AbstractEventLoop, asyncio.Future]] = {}
         _CACHES.add(self)
+
+    def changed_through(self, session: Session) -> None:
+        """A change was committed through `session` in this process. On this cache's
+        database, the leaderboards in use are recomputed now, in the committing thread:
+        the change's own request waits for them (so its client sees the change at once),
+        the crowd gets the previous leaderboards meanwhile and the new ones after, none
+        of them waiting. Elsewhere, or if that fails: read at the next request."""
+        if session.get_bind() is self._sessions.kw.get("bind"):
+            try:
+                self.refresh(recompute_in_use=True)
+                return
+            except Exception:
+                log.warning("recomputing the leaderboards after a change failed",
+                            exc_info=True)
+        self.expire()
 
     def expire(self) -> None:
         """Read the counter again at the next request (a change was committed here)."""
         with self._lock:
             self._checked = float("-inf")
+            self._expiries += 1
+
+    def refresh(self, unless_newer_than: float | None = None, *,
+                recompute_in_use: bool = False) -> int:
+        """Read the counter now, or (`unless_newer_than` seconds) only if the last
+        reading is older: one thread at a time, so a crowd whose check fell due together
+        waits for one read. `recompute_in_use`: when the counter has moved, first
+        recompute the leaderboards in use (for at most RECOMPUTE_SECONDS)."""
+        with self._reading:
+            with self._lock:
+                if (unless_newer_than is not None
+                        and self._clock() - self._checked < unless_newer_than):
+                    return self._version  # read while this thread waited
+                expiries, started, known = self._expiries, self._clock(), self._version
+            recomputed: dict[Hashable, Any] = {}
+            with self._sessions() as session:
+                version = current_version(session)
+                if recompute_in_use and version != known:
+                    recomputed = self._recompute_in_use(session, started)
+            with self._lock:
+                for key, value in recomputed.items():
+                    self._values[key] = (version, value)
+                # A change committed here while the row was read may be newer than it:
+                # then the reading is not kept, and the next request reads again.
+                if self._expiries == expiries and started >= self._checked:
+                    self._version, self._checked = version, started
+            return version
+
+    def _recompute_in_use(self, session: Session, started: float) -> dict[Hashable, Any]:
+        with self._lock:
+            in_use = sorted((k for k, t in self._used.items()
+                             if started - t < IN_USE_SECONDS and k in self._computers),
+                            key=self._used.__getitem__, reverse=True)
+            computers = {k: self._computers[k] for k in in_use}
+        recomputed = {}
+        for key in in_use:
+            if self._clock() - started > RECOMPUTE_SECONDS:
+                break
+            try:
+                recomputed[key] = computers[key](session)
+            except Exception:  # e.g. a split renamed away: the next request's own error
+                log.debug("recomputing leaderboard %r failed", key, exc_info=True)
+        return recomputed
+
+    async def run(self, warm: Callable[[Session], Iterable[tuple[Hashable, Callable[
+            [Session], Any]]]] | None = None) -> None:
+        """Read the counter every `check_seconds` for as long as the server runs, so
+        that requests find it fresh (`peek`) and never wait for the database; first
+        compute the (key, compute) pairs that `warm(session)` lists."""
+        if warm is not None:
+            try:
+                await anyio.to_thread.run_sync(self._warm, warm)
+            except Exception:  # the requests will compute them, and say what is wrong
+                log.warning("computing the leaderboards at start-up failed", exc_info=True)
+        while True:
+            try:
+                await anyio.to_thread.run_sync(
+                    lambda: self.refresh(recompute_in_use=True))
+            except Exception:  # a database blip: requests read it themselves meanwhile
+                log.warning("reading the leaderboard counter failed", exc_info=True)
+            await anyio.sleep(self._check_seconds)
+
+    def _warm(self, warm: Callable[[Session], Iterable[tuple[Hashable, Callable]]]) -> None:
+        started = self._clock()
+        with self._sessions() as session:
+            wanted = list(warm(session))
+        for key, compute in wanted:
+            if self._clock() - started > WARM_SECONDS:
+                break
+            try:
+                self.get(key, compute)
+            except Exception:  # e.g. a split without references yet: shown on request
+                log.debug("computing leaderboard %r failed", key, exc_info=True)
 
     def version(self) -> int:
-        """The counter as of at most `check_seconds` ago: read by one thread at a time
-        (the others, the crowd whose check fell due together, wait for its answer)."""
+        """The counter as of at most `check_seconds` ago, read now if it is older."""
         with self._lock:
             if self._clock() - self._checked < self._check_seconds:
                 return self._version
-        with self._reading:
-            with self._lock:
-                if self._clock() - self._checked < self._check_seconds:
-                    return self._version  # read while this thread waited
-            now = self._clock()
-            with self._sessions() as session:
-                version = current_version(session)
-            with self._lock:
-                self._version, self._checked = version, now
-            return version
+        return self.refresh(unless_newer_than=self._check_seconds)
 
     def peek(self, key: Hashable) -> tuple[int, Any] | None:
-        """(version, value) of `key` when it is kept and the counter was read less than
-        `check_seconds` ago and has not moved; None otherwise. Never touches the
-        database, so an async route can answer from it in the event loop."""
+        """(version, value) of `key` when it is kept, the counter was read less than
+        `max_age_seconds` ago (`run` reads it every `check_seconds`) and has not moved;
+        None otherwise. Never touches the database, so an async route can answer from
+        it in the event loop."""
         with self._lock:
-            if self._clock() - self._checked >= self._check_seconds:
+            now = self._clock()
+            if now - self._checked >= self._max_age:
                 return None
             hit = self._values.get(key)
-            return hit if hit is not None and hit[0] == self._version else None
+            if hit is None or hit[0] != self._version:
+                return None
+            self._used[key] = now
+            return hit
 
     async def aget(self, key: Hashable, compute: Callable[[Session], T]) -> tuple[int, T]:
         """`get` for an async route: answered in the event loop while the kept value is
-        current (`peek`), the database work only in a worker thread."""
-        return self.peek(key) or await anyio.to_thread.run_sync(self.get, key, compute)
+        current (`peek`); otherwise one worker thread reads or computes it, and every
+        request for the same key that comes meanwhile waits for that one (not each in a
+        thread of its own: a crowd arriving at a cold key would fill the pool)."""
+        hit = self.peek(key)
+        if hit is not None:
+            return hit
+        loop = asyncio.get_running_loop()
+        pending = self._pending.get(key)
+        if pending is None or pending[0] is not loop:
+            future = asyncio.ensure_future(anyio.to_thread.run_sync(self.get, key, compute))
+            future.add_done_callback(lambda done: self._forget_pending(key, done))
+            self._pending[key] = pending = (loop, future)
+        return await asyncio.shield(pending[1])
+
+    def _forget_pending(self, key: Hashable, done: asyncio.Future) -> None:
+        if self._pending.get(key, (None, None))[1] is done:
+            del self._pending[key]
+        if not done.cancelled():
+            done.exception()  # retrieved: the waiters got it, or all of them went away
 
     def get(self, key: Hashable, compute: Callable[[Session], T]) -> tuple[int, T]:
         """(version, value) of `key`: the kept value while the counter has not moved,
         else `compute(session)` (once per key at a time: concurrent requests for a stale
         key wait for one computation). Exceptions from `compute` are not kept."""
         version = self.version()
+        with self._lock:
+            self._computers[key] = compute
+            self._used[key] = self._clock()
         hit = self._values.get(key)
         if hit is not None and hit[0] == version:
             return hit
@@ -128,5 +256,7 @@ class LeaderboardCache:
             with self._lock:
                 if len(self._values) >= MAX_ENTRIES:
                     self._values.clear()
+                    self._computers = {key: compute}
+                    self._used = {key: self._clock()}
                 self._values[key] = (version, value)
             return version, value

@@ -8,11 +8,13 @@ JavaScript; the only script refreshes the status of unfinished submissions.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable
 from typing import Annotated
 
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
 from markupsafe import Markup
+from sqlalchemy.orm import Session
 
 from capeval.server import crud
 from capeval.server.api.deps import COOKIE, SessionDep, principal_for
@@ -63,8 +65,17 @@ async def leaderboard_page(slug: str, request: Request, split: str | None = None
     kept in memory; a visitor without a sign-in cookie costs no database work."""
     sort = sort if sort in METRIC_KEYS else DEFAULT_SORT
     descending = order != "asc"
+    _, (title, body) = await request.app.state.leaderboards.aget(
+        *html_leaderboard(slug, split, reference_set, sort, descending))
+    return render(request, "leaderboard.html", await cheap_page_principal(request),
+                  title=title, body=body)
 
-    def compute(session) -> tuple[str, Markup]:
+
+def html_leaderboard(slug: str, split: str | None, reference_set: str | None, sort: str,
+                     descending: bool) -> tuple[Hashable, Callable[[Session], tuple]]:
+    """The cache key of a leaderboard's table and how to render it: (title, table)."""
+
+    def compute(session: Session) -> tuple[str, Markup]:
         challenge = crud.challenge_or_404(session, slug)
         if not challenge.splits:
             raise HTTPException(404, f"challenge {slug} has no splits yet")
@@ -76,10 +87,7 @@ async def leaderboard_page(slug: str, request: Request, split: str | None = None
                                descending=descending)
         return challenge.title, Markup(body)
 
-    _, (title, body) = await request.app.state.leaderboards.aget(
-        ("html", slug, split, reference_set, sort, descending), compute)
-    return render(request, "leaderboard.html", await cheap_page_principal(request),
-                  title=title, body=body)
+    return ("html", slug, split, reference_set, sort, descending), compute
 
 
 @router.get("/signin", response_class=HTMLResponse)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable, Hashable
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, Response
+from sqlalchemy.orm import Session
 
 from capeval.server import crud
 from capeval.server.api.deps import SessionDep
@@ -39,7 +41,19 @@ async def get_leaderboard(
     memory until a leaderboard changes; send the ETag back as If-None-Match to get a 304
     while it has not."""
 
-    def compute(session) -> tuple[str, bytes]:
+    _, (etag, body) = await request.app.state.leaderboards.aget(
+        *json_leaderboard(slug, split, reference_set, sort, order))
+    headers = {"ETag": etag, "Cache-Control": "no-cache"}
+    if etag in request.headers.get("if-none-match", ""):
+        return Response(status_code=304, headers=headers)
+    return Response(body, media_type="application/json", headers=headers)
+
+
+def json_leaderboard(slug: str, split: str, reference_set: str | None, sort: str,
+                     order: str) -> tuple[Hashable, Callable[[Session], tuple[str, bytes]]]:
+    """The cache key of a JSON leaderboard and how to compute it: (ETag, body)."""
+
+    def compute(session: Session) -> tuple[str, bytes]:
         challenge = crud.challenge_or_404(session, slug)
         the_split = crud.split_or_404(challenge, split)
         rs = crud.reference_set_or_404(the_split, reference_set)
@@ -52,9 +66,4 @@ async def get_leaderboard(
                               entries=entries).model_dump_json().encode()
         return f'"{hashlib.blake2b(body, digest_size=12).hexdigest()}"', body
 
-    _, (etag, body) = await request.app.state.leaderboards.aget(
-        ("json", slug, split, reference_set, sort, order), compute)
-    headers = {"ETag": etag, "Cache-Control": "no-cache"}
-    if etag in request.headers.get("if-none-match", ""):
-        return Response(status_code=304, headers=headers)
-    return Response(body, media_type="application/json", headers=headers)
+    return ("json", slug, split, reference_set, sort, order), compute
