@@ -5,7 +5,11 @@
     uv run --no-sync python capeval/benches/bench_server_load.py --readers 5 --submissions 2 \\
         --images 50 --published 2 --requests-per-reader 4                           # a smoke run
 
-What it does, for each back-end (the real server, `capeval serve`, as a subprocess):
+First the floor (skip with --no-floor): a minimal FastAPI route returning a constant dict
+under uvicorn, in a process of its own, read as phase 4 reads the leaderboard; every
+server figure is also printed as a ratio to it, measured in the same run. Then, for each
+back-end (the real server, `capeval serve`, as a subprocess; PostgreSQL once per count of
+--server-processes):
 
 1. A fresh database (SQLite: a file in a temporary folder; PostgreSQL: a database of its
    own, `capeval_bench`, created and dropped on the server of --postgres-url), migrated;
@@ -17,16 +21,19 @@ What it does, for each back-end (the real server, `capeval serve`, as a subproce
    scores on the server's own scoring thread.
 3. Seeding (timed, not part of the load figures): the first --published teams upload,
    wait for their scores and publish, so the leaderboard has entries.
-4. Phase "readers alone" (skip with --no-baseline): --readers concurrent readers, each
-   with an httpx.AsyncClient of its own (one keep-alive connection), each make
-   --requests-per-reader leaderboard requests one after another (the JSON API; every
-   --html-every-th one the HTML page /challenges/bench/leaderboard): a closed loop that
-   keeps the server saturated, so latency is mostly waiting in its queue.
-5. Phase "readers + uploads": the same readers again, reading until the last
-   submission is scored and published, and, starting at the same moment, every team
-   uploads one results file of --images captions (--upload-concurrency at a
-   time), polls GET /api/submissions/{id} every --poll seconds until it is scored, then
-   publishes it (so the leaderboard ends with one entry per team). Measured: latency
+4. Phases "JSON readers alone" and "HTML readers alone" (skip with --no-baseline):
+   --readers keep-alive connections, each sending its next request as soon as its
+   previous answer came (a closed loop that keeps the server saturated, so latency is
+   mostly waiting in its queue), to the JSON leaderboard, then to the HTML page. With
+   wrk (--readers-client, the default where it is installed) for --wrk-seconds: C, so
+   the load generator takes a few percent of the cores the server shares with it; else
+   the Python readers of phase 5, --requests-per-reader requests each.
+5. Phase "readers + uploads": --readers Python readers (a minimal keep-alive client each,
+   every --html-every-th request the HTML page) reading until the last submission is
+   scored and published, and, starting at the same moment, every team uploads one
+   results file of --images captions (--upload-concurrency at a time), polls GET
+   /api/submissions/{id}/status every --poll seconds until it is scored, then publishes
+   it (so the leaderboard ends with one entry per team). Measured: latency
    percentiles and requests per second of each kind of request, the time from the
    first upload until every submission is scored, and submissions scored per minute;
    CPU seconds of the server (and workers) and of this process, from /proc.
@@ -71,6 +78,8 @@ CLK_TCK = os.sysconf("SC_CLK_TCK")
 #: a request sent on a connection the server is closing fails (RemoteProtocolError),
 #: which is the client's race, not the server's fault.
 KEEPALIVE_EXPIRY = 4.0
+API_PATH = f"/api/challenges/{SLUG}/splits/{SPLIT}/leaderboard"
+HTML_PATH = f"/challenges/{SLUG}/leaderboard"
 
 
 # ---------------------------------------------------------------------------- data
@@ -254,6 +263,24 @@ class Stats:
             self.errors[error] += 1
 
 
+#: The percentiles every row reports (100: the slowest request).
+QUANTILES = (50, 90, 95, 99, 100)
+
+
+@dataclass
+class Summary:
+    """What a table row shows: the requests made, their errors and latency percentiles
+    (seconds), from the latencies of the Python clients or from wrk's own histogram."""
+    n: int
+    errors: Counter
+    quantiles: dict[int, float]
+
+    @classmethod
+    def of(cls, stats: Stats) -> Summary:
+        return cls(len(stats.latencies), stats.errors,
+                   {q: percentile(stats.latencies, q) for q in QUANTILES})
+
+
 def percentile(values: list[float], q: float) -> float:
     """Nearest-rank percentile (q in 0-100)."""
     ordered = sorted(values)
@@ -335,12 +362,11 @@ async def timed(stats: Stats, request, check=None):
 async def readers(base: str, n_readers: int, n_requests: int | None, html_every: int,
                   min_entries: int,
                   until: asyncio.Event | None = None,
-                  api: str = f"/api/challenges/{SLUG}/splits/{SPLIT}/leaderboard"
-                  ) -> tuple[dict[str, Stats], float]:
+                  api: str = API_PATH) -> tuple[dict[str, Stats], float]:
     """Each reader makes `n_requests` requests, or (n_requests None) requests until
     `until` is set, at least one; returns the statistics and the seconds taken.
     `html_every` -1: the HTML page only."""
-    page = f"/challenges/{SLUG}/leaderboard"
+    page = HTML_PATH
     stats = {"leaderboard JSON": Stats(), "leaderboard HTML": Stats()}
 
     def check_json(response):
@@ -370,6 +396,56 @@ async def readers(base: str, n_readers: int, n_requests: int | None, html_every:
         return stats, time.perf_counter() - t0
     finally:
         await asyncio.gather(*(client.aclose() for client in clients))
+
+
+#: wrk's summary as one JSON line (latencies in microseconds), printed when it is done.
+WRK_REPORT = """
+done = function(summary, latency, requests)
+  local e = summary.errors
+  io.write(string.format('{"requests": %d, "duration_us": %d, "connect": %d, "read": %d, '
+    .. '"write": %d, "status": %d, "timeout": %d, "p50": %d, "p90": %d, "p95": %d, '
+    .. '"p99": %d, "max": %d}\\n', summary.requests, summary.duration, e.connect, e.read,
+    e.write, e.status, e.timeout, latency:percentile(50), latency:percentile(90),
+    latency:percentile(95), latency:percentile(99), latency.max))
+end
+"""
+
+
+def wrk_phase(base: str, path: str, args, min_entries: int,
+              html: bool = False) -> tuple[Summary, float, float]:
+    """--readers connections of wrk (one thread: C, a few percent of a core where the
+    Python readers took a third) requesting `path` for --wrk-seconds, each as soon as its
+    previous answer came; its answers checked before and after by one Python request.
+    Returns the summary, the seconds and wrk's CPU seconds."""
+    import httpx
+
+    def check() -> str | None:
+        content = httpx.get(base + path, timeout=60).content
+        found = content.count(b"team-") if html else content.count(b'"team":')
+        return None if found >= min_entries else f"{found} entries"
+
+    problems = [p for p in (check(),) if p]
+    with tempfile.NamedTemporaryFile("w", suffix=".lua") as script:
+        script.write(WRK_REPORT)
+        script.flush()
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out = subprocess.run(["wrk", "-t1", f"-c{args.readers}", f"-d{args.wrk_seconds}s",
+                              "--timeout", "60s", "-s", script.name, base + path],
+                             capture_output=True, text=True, check=False)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    lines = [line for line in out.stdout.splitlines() if line.startswith("{")]
+    if out.returncode or not lines:
+        raise RuntimeError(f"wrk failed ({out.returncode}):\n{out.stdout}{out.stderr}")
+    got = json.loads(lines[-1])
+    problems += [p for p in (check(),) if p]
+    errors = Counter({kind: got[kind] for kind in ("connect", "read", "write", "timeout")
+                      if got[kind]})
+    if got["status"]:
+        errors["HTTP 4xx/5xx"] = got["status"]
+    errors.update(problems)
+    quantiles = {q: got[f"p{q}" if q < 100 else "max"] / 1e6 for q in QUANTILES}
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return Summary(got["requests"], errors, quantiles), got["duration_us"] / 1e6, cpu
 
 
 @dataclass
@@ -446,7 +522,7 @@ def submission_errors(outcomes: list[Outcome]) -> Counter:
 @dataclass
 class Report:
     backend: str
-    rows: list[tuple] = field(default_factory=list)  # (phase, kind, Stats, wall seconds)
+    rows: list[tuple] = field(default_factory=list)  # (phase, kind, Summary, wall seconds)
     lines: list[str] = field(default_factory=list)
     errors: int = 0
 
@@ -498,16 +574,28 @@ def run_backend(backend: str, args, data: Data, processes_n: int = 1) -> Report:
                             f"({seed_errors} errors)")
 
         if args.baseline:
+            # Every process serves a publication within a second (leaderboard_cache):
+            # the readers-alone phases start once the last one has reached all.
+            time.sleep(1.0)
             for phase, html_every in (("JSON readers alone", 0), ("HTML readers alone", -1)):
                 cpu0, own0 = cpu_seconds(processes), own_cpu_seconds()
-                stats, wall = asyncio.run(readers(base, args.readers, args.requests_per_reader,
-                                                  html_every, args.published))
-                for kind, st in stats.items():
-                    if st.latencies:
-                        report.rows.append((phase, kind, st, wall))
+                if args.readers_client == "wrk":
+                    kind = "leaderboard HTML" if html_every else "leaderboard JSON"
+                    path = HTML_PATH if html_every else API_PATH
+                    summary, wall, client_cpu = wrk_phase(base, path, args, args.published,
+                                                          html=bool(html_every))
+                    report.rows.append((phase, kind, summary, wall))
+                else:
+                    stats, wall = asyncio.run(readers(base, args.readers,
+                                                      args.requests_per_reader, html_every,
+                                                      args.published))
+                    for kind, st in stats.items():
+                        if st.latencies:
+                            report.rows.append((phase, kind, Summary.of(st), wall))
+                    client_cpu = own_cpu_seconds() - own0
                 report.lines.append(f"{phase}: {wall:.1f} s; CPU: server "
                                     f"{cpu_seconds(processes) - cpu0:.1f} s, clients "
-                                    f"{own_cpu_seconds() - own0:.1f} s")
+                                    f"{client_cpu:.1f} s")
 
         cpu0, own0 = cpu_seconds(processes), own_cpu_seconds()
 
@@ -531,9 +619,9 @@ def run_backend(backend: str, args, data: Data, processes_n: int = 1) -> Report:
         (read_stats, read_wall), (sub_stats, outcomes) = asyncio.run(both())
         phase_wall = time.perf_counter() - t_phase
         for kind, s in read_stats.items():
-            report.rows.append(("readers + uploads", kind, s, read_wall))
+            report.rows.append(("readers + uploads", kind, Summary.of(s), read_wall))
         for kind, s in sub_stats.items():
-            report.rows.append(("readers + uploads", kind, s, phase_wall))
+            report.rows.append(("readers + uploads", kind, Summary.of(s), phase_wall))
         failed = submission_errors(outcomes)
         report.errors += sum(failed.values())
         scored = [o for o in outcomes if o.status == "scored"]
@@ -617,10 +705,15 @@ def run_floor(args) -> Report:
     try:
         wait_healthy(f"http://127.0.0.1:{port}", process, folder / "floor.log",
                      path=FLOOR_PATH)
-        stats, wall = asyncio.run(readers(f"http://127.0.0.1:{port}", args.readers,
-                                          args.requests_per_reader, 0, 0, api=FLOOR_PATH))
-        report.rows.append(("floor", "constant dict (JSON)", stats["leaderboard JSON"], wall))
-        report.errors += sum(stats["leaderboard JSON"].errors.values())
+        base = f"http://127.0.0.1:{port}"
+        if args.readers_client == "wrk":
+            summary, wall, _ = wrk_phase(base, FLOOR_PATH, args, 0)
+        else:
+            stats, wall = asyncio.run(readers(base, args.readers, args.requests_per_reader,
+                                              0, 0, api=FLOOR_PATH))
+            summary = Summary.of(stats["leaderboard JSON"])
+        report.rows.append(("floor", "constant dict (JSON)", summary, wall))
+        report.errors += sum(summary.errors.values())
         return report
     finally:
         stop([process])
@@ -628,9 +721,9 @@ def run_floor(args) -> Report:
 
 
 def rate_and_p99(report: Report, phase: str, kind: str) -> tuple[float, float] | None:
-    for row_phase, row_kind, st, wall in report.rows:
-        if (row_phase, row_kind) == (phase, kind) and st.latencies:
-            return len(st.latencies) / wall, percentile(st.latencies, 99)
+    for row_phase, row_kind, summary, wall in report.rows:
+        if (row_phase, row_kind) == (phase, kind) and summary.n:
+            return summary.n / wall, summary.quantiles[99]
     return None
 
 
@@ -657,18 +750,16 @@ def print_report(report: Report) -> None:
     print(f"\n### {report.backend}\n")
     for line in report.lines:
         print(f"- {line}")
-    print("\n| phase | request | n | errors | req/s | p50 ms | p90 ms | p99 ms | max ms |")
-    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("\n| phase | request | n | errors | req/s | p50 ms | p90 ms | p95 ms | p99 ms "
+          "| max ms |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for phase, kind, s, wall in report.rows:
-        n = len(s.latencies)
         errors = sum(s.errors.values())
-        cells = [f"{percentile(s.latencies, q) * 1000:.0f}" for q in (50, 90, 99, 100)]
-        rate = f"{n / wall:.0f}" if n and wall else "-"
-        if not n:
-            cells = ["-"] * 4
-        print(f"| {phase} | {kind} | {n:,} | {errors} | {rate} | {' | '.join(cells)} |")
+        cells = [f"{s.quantiles[q] * 1000:.0f}" if s.n else "-" for q in QUANTILES]
+        rate = f"{s.n / wall:.0f}" if s.n and wall else "-"
+        print(f"| {phase} | {kind} | {s.n:,} | {errors} | {rate} | {' | '.join(cells)} |")
         if s.errors:
-            print(f"|  | errors: {dict(s.errors)} | | | | | | | |")
+            print(f"|  | errors: {dict(s.errors)} | | | | | | | | |")
     print(f"\n{report.backend}: errors: {report.errors}")
 
 
@@ -689,8 +780,17 @@ def parse_args(argv=None):
                         "PostgreSQL (procrastinate queue, --workers worker processes)")
     parser.add_argument("--readers", type=int, default=200,
                         help="concurrent leaderboard readers")
+    parser.add_argument("--readers-client", choices=("wrk", "python"),
+                        default="wrk" if shutil.which("wrk") else "python",
+                        help="the readers of the floor and of the readers-alone phases: wrk "
+                        "(apt-get install wrk; a few percent of a core) or Python asyncio "
+                        "clients (a third of a core at these rates: the server gets less); "
+                        "default: wrk when it is on PATH")
+    parser.add_argument("--wrk-seconds", type=int, default=5,
+                        help="how long wrk reads in each readers-alone phase")
     parser.add_argument("--requests-per-reader", type=int, default=25,
-                        help="leaderboard requests each reader makes, one after another")
+                        help="Python readers: leaderboard requests each reader makes in the "
+                        "readers-alone phases, one after another")
     parser.add_argument("--html-every", type=int, default=5,
                         help="every N-th request of a reader is the HTML page (0: JSON only)")
     parser.add_argument("--submissions", type=int, default=50,
@@ -732,7 +832,7 @@ def parse_args(argv=None):
         args.server_processes = [int(n) for n in str(args.server_processes).split(",")]
     except ValueError:
         parser.error("--server-processes: comma-separated counts, e.g. 1,2")
-    for name in ("readers", "requests_per_reader", "submissions", "images",
+    for name in ("readers", "requests_per_reader", "wrk_seconds", "submissions", "images",
                  "upload_concurrency", "workers"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be at least 1")
