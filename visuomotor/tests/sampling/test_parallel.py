@@ -32,6 +32,7 @@ def test_zero_workers_is_refused(task):
 def ray_cluster():
     """A Ray head started beforehand (as on a cluster): its address."""
     import os
+    import secrets
     import shutil
     import socket
     import subprocess
@@ -44,16 +45,27 @@ def ray_cluster():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    # As a cluster is set up since Ray 2.61 (token authentication, its default for
+    # `ray start`): one token for every node and for the driver, here this process.
+    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+    saved = {key: os.environ.get(key) for key in auth}
+    os.environ.update(auth)
     env = {**os.environ, "RAY_ENABLE_UV_RUN_RUNTIME_ENV": "0"}
-    subprocess.run([ray_cli, "start", "--head", f"--port={port}", "--num-cpus=2",
-                    "--node-ip-address=127.0.0.1", "--include-dashboard=false",
-                    "--disable-usage-stats", f"--temp-dir={temp}"],
-                   check=True, capture_output=True, env=env, timeout=120)
+    started = subprocess.run([ray_cli, "start", "--head", f"--port={port}", "--num-cpus=2",
+                              "--node-ip-address=127.0.0.1", "--include-dashboard=false",
+                              "--disable-usage-stats", f"--temp-dir={temp}"],
+                             capture_output=True, text=True, env=env, timeout=120)
     try:
+        assert started.returncode == 0, started.stdout + started.stderr
         yield f"127.0.0.1:{port}"
     finally:
         subprocess.run([ray_cli, "stop", "--force"], capture_output=True, env=env, timeout=120)
         shutil.rmtree(temp, ignore_errors=True)
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 @pytest.mark.slow
