@@ -359,6 +359,12 @@ async def timed(stats: Stats, request, check=None):
     return None if problem else response
 
 
+def entries_in(content: bytes, html: bool) -> int:
+    """How many entries a leaderboard answer shows (counting costs less than parsing):
+    each JSON entry has one "team" key, each HTML row a team-NNN name."""
+    return content.count(b"team-") if html else content.count(b'"team":')
+
+
 async def readers(base: str, n_readers: int, n_requests: int | None, html_every: int,
                   min_entries: int,
                   until: asyncio.Event | None = None,
@@ -366,16 +372,15 @@ async def readers(base: str, n_readers: int, n_requests: int | None, html_every:
     """Each reader makes `n_requests` requests, or (n_requests None) requests until
     `until` is set, at least one; returns the statistics and the seconds taken.
     `html_every` -1: the HTML page only."""
-    page = HTML_PATH
     stats = {"leaderboard JSON": Stats(), "leaderboard HTML": Stats()}
 
     def check_json(response):
-        # Each entry has one "team" key; counting them costs less than parsing.
-        entries = response.content.count(b'"team":')
+        entries = entries_in(response.content, html=False)
         return None if entries >= min_entries else f"{entries} entries"
 
     def check_html(response):
-        return None if b"team-" in response.content or not min_entries else "no entries"
+        return None if entries_in(response.content, html=True) or not min_entries \
+            else "no entries"
 
     # One client (one keep-alive connection) per reader, as separate users would have.
     clients = [RawClient(base) for _ in range(n_readers)]
@@ -385,7 +390,7 @@ async def readers(base: str, n_readers: int, n_requests: int | None, html_every:
         j = 0
         while (j < n_requests) if n_requests is not None else (j == 0 or not until.is_set()):
             if html_every < 0 or (html_every and (i + j) % html_every == 0):
-                await timed(stats["leaderboard HTML"], client.get(page), check_html)
+                await timed(stats["leaderboard HTML"], client.get(HTML_PATH), check_html)
             else:
                 await timed(stats["leaderboard JSON"], client.get(api), check_json)
             j += 1
@@ -420,11 +425,10 @@ def wrk_phase(base: str, path: str, args, min_entries: int,
     import httpx
 
     def check() -> str | None:
-        content = httpx.get(base + path, timeout=60).content
-        found = content.count(b"team-") if html else content.count(b'"team":')
+        found = entries_in(httpx.get(base + path, timeout=60).content, html)
         return None if found >= min_entries else f"{found} entries"
 
-    problems = [p for p in (check(),) if p]
+    before_check = check()
     with tempfile.NamedTemporaryFile("w", suffix=".lua") as script:
         script.write(WRK_REPORT)
         script.flush()
@@ -437,7 +441,7 @@ def wrk_phase(base: str, path: str, args, min_entries: int,
     if out.returncode or not lines:
         raise RuntimeError(f"wrk failed ({out.returncode}):\n{out.stdout}{out.stderr}")
     got = json.loads(lines[-1])
-    problems += [p for p in (check(),) if p]
+    problems = [p for p in (before_check, check()) if p]
     errors = Counter({kind: got[kind] for kind in ("connect", "read", "write", "timeout")
                       if got[kind]})
     if got["status"]:
