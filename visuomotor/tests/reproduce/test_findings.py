@@ -66,6 +66,21 @@ def test_each_finding_fails_when_its_numbers_do():
     assert findings({"comparisons": {"peg3d": other}})[2]["holds"] is False
 
 
+def test_a_second_gps_network_row_is_reported_not_held_against_the_first():
+    """The file's first GPS network row is the paper's (dual gradient descent); a BADMM
+    row beside it that also finds holes does not make the finding fail, and whether the
+    finding holds is the first row's: the second's failing does not decide it."""
+    peg = _peg()
+    peg["methods"]["GPS (BADMM), network (5)"] = _method(
+        [[[40, 0.4]]], prior="gmm", samples=5, metric="policy_distance",
+        reached=[_reached(3, 2), _reached(0, 0)])
+    networks = findings({"comparisons": {"peg3d": peg}})[2]
+    assert networks["holds"] is True
+    assert "GPS (BADMM), network (5) 3/4 · 2/4, 0/4 · 0/4" in networks["evidence"]
+    peg["methods"]["GPS, network (5)"]["reached"][0] = _reached(0, 0)
+    assert findings({"comparisons": {"peg3d": peg}})[2]["holds"] is False
+
+
 @pytest.mark.parametrize(("left", "holds"), [(0.9, True), (1.1, False)])
 def test_the_swimmer_gait_is_half_the_goal_covered(left, holds):
     swimmer = {"title": "Swimmer", "task": "swimmer", "methods": {

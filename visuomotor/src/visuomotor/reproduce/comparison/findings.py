@@ -9,8 +9,9 @@ each "holds" or "does not hold", with the numbers it was decided on.
 3. The swimmer learns a gait from rest with 5 samples per iteration and the prior:
    taken here as covering at least half of its goal (what is left at most half of it).
 4. The blind peg networks (trained on some holes, tested on new ones): only GPS's
-   network reaches training and new holes, on every seed; RWR's reaches at most one of
-   the four training holes in 2D.
+   network (the file's first GPS network row) reaches training and new holes, on every
+   seed, and no other method's does; RWR's reaches at most one of the four training
+   holes in 2D.
 
 The numbers are means over seeds of the report's curves and the counts of targets each
 network reached alone (`report._reached`).
@@ -122,8 +123,10 @@ def _only_gps_network_finds_holes(task, methods) -> dict[str, Any]:
     def neither(reached):
         return all(not (r["train"] > 0 and r["new"] > 0) for r in reached)
 
+    # the first GPS row is the file's main one (the paper's formulation); other GPS rows
+    # (e.g. BADMM beside dual gradient descent) are reported, not held against it
     holds = both(networks[gps[0]]) and all(neither(r) for label, r in networks.items()
-                                           if label != gps[0])
+                                           if label not in gps)
     rwr = [r for label, r in networks.items() if methods[label].get("method") == "rwr"]
     if task == "peg2d" and rwr:
         holds = holds and all(x["train"] <= 1 for x in rwr[0])
