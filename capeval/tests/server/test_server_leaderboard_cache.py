@@ -152,6 +152,34 @@ def test_a_change_committed_here_is_in_memory_when_the_commit_returns(sessions):
     assert cache.get("teams", compute)[1] == ["eta", "theta"] and len(computed) == 3
 
 
+def test_a_leaderboard_that_fails_is_forgotten_not_recomputed_at_each_change(sessions):
+    """A split renamed away: the leaderboard computed before now raises. The first change
+    after that tries it once and drops it; later changes do not try it again, and the
+    next request for it gets the error itself (and nothing kept)."""
+    attempts: list = []
+    gone = [False]
+
+    def compute(session):
+        attempts.append(1)
+        if gone[0]:
+            raise LookupError("no such split")
+        return session.query(Team).count()
+
+    cache = LeaderboardCache(sessions)
+    assert cache.get("split", compute)[1] == 0 and len(attempts) == 1
+    gone[0] = True
+    for name in ("eta", "theta", "iota"):
+        with sessions.begin() as session:
+            session.add(Team(name=name))
+    assert len(attempts) == 2  # tried at the first change only
+    assert cache.peek("split") is None
+    with pytest.raises(LookupError):
+        cache.get("split", compute)
+    with sessions.begin() as session:
+        session.add(Team(name="kappa"))
+    assert len(attempts) == 3  # the request's own try; the change after it tries nothing
+
+
 def test_a_reading_made_while_a_change_was_committed_here_is_not_trusted(
         sessions, monkeypatch):
     from capeval.server.services import leaderboard_cache

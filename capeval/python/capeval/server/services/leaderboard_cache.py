@@ -21,6 +21,7 @@ import threading
 import time
 import weakref
 from collections.abc import Callable, Hashable, Iterable
+from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 import anyio
@@ -72,6 +73,21 @@ def current_version(session: Session) -> int:
 T = TypeVar("T")
 
 
+@dataclass
+class _Entry:
+    """One leaderboard of a process: how to compute it, when it was last asked for, and
+    its last value with the counter it was computed at (version -1: none yet)."""
+
+    compute: Callable[[Session], Any]
+    used: float
+    version: int = -1
+    value: Any = None
+    computing: threading.Lock = field(default_factory=threading.Lock)
+
+    def current(self, version: int) -> tuple[int, Any] | None:
+        return (self.version, self.value) if self.version == version >= 0 else None
+
+
 class LeaderboardCache:
     """Values computed from the database, kept until the counter moves."""
 
@@ -87,10 +103,7 @@ class LeaderboardCache:
         self._version = -1
         self._checked = float("-inf")
         self._expiries = 0  # changes committed in this process so far
-        self._values: dict[Hashable, tuple[int, Any]] = {}
-        self._computing: dict[Hashable, threading.Lock] = {}
-        self._computers: dict[Hashable, Callable[[Session], Any]] = {}
-        self._used: dict[Hashable, float] = {}  # key -> when it was last asked for
+        self._entries: dict[Hashable, _Entry] = {}
         # key -> the computation async requests for it wait on together (per event loop)
         self._pending: dict[Hashable, tuple[asyncio.AbstractEventLoop, asyncio.Future]] = {}
         _CACHES.add(self)
@@ -135,7 +148,8 @@ class LeaderboardCache:
                     recomputed = self._recompute_in_use(session, started)
             with self._lock:
                 for key, value in recomputed.items():
-                    self._values[key] = (version, value)
+                    if (entry := self._entries.get(key)) is not None:
+                        entry.version, entry.value = version, value
                 # A change committed here while the row was read may be newer than it:
                 # then the reading is not kept, and the next request reads again.
                 if self._expiries == expiries and started >= self._checked:
@@ -143,20 +157,28 @@ class LeaderboardCache:
             return version
 
     def _recompute_in_use(self, session: Session, started: float) -> dict[Hashable, Any]:
+        """The leaderboards asked for in the last IN_USE_SECONDS, most recent first,
+        computed again; one that fails is forgotten (e.g. a split renamed away), so it
+        is not retried at every change: its next request computes it and gets the error."""
         with self._lock:
-            in_use = sorted((k for k, t in self._used.items()
-                             if started - t < IN_USE_SECONDS and k in self._computers),
-                            key=self._used.__getitem__, reverse=True)
-            computers = {k: self._computers[k] for k in in_use}
+            in_use = sorted(((k, e) for k, e in self._entries.items()
+                             if started - e.used < IN_USE_SECONDS and e.version >= 0),
+                            key=lambda item: item[1].used, reverse=True)
         recomputed = {}
-        for key in in_use:
+        for key, entry in in_use:
             if self._clock() - started > RECOMPUTE_SECONDS:
                 break
             try:
-                recomputed[key] = computers[key](session)
-            except Exception:  # e.g. a split renamed away: the next request's own error
+                recomputed[key] = entry.compute(session)
+            except Exception:
                 log.debug("recomputing leaderboard %r failed", key, exc_info=True)
+                self._forget(key, entry)
         return recomputed
+
+    def _forget(self, key: Hashable, entry: _Entry) -> None:
+        with self._lock:
+            if self._entries.get(key) is entry:
+                del self._entries[key]
 
     async def run(self, warm: Callable[[Session], Iterable[tuple[Hashable, Callable[
             [Session], Any]]]] | None = None) -> None:
@@ -204,10 +226,10 @@ class LeaderboardCache:
             now = self._clock()
             if now - self._checked >= self._max_age:
                 return None
-            hit = self._values.get(key)
-            if hit is None or hit[0] != self._version:
-                return None
-            self._used[key] = now
+            entry = self._entries.get(key)
+            hit = entry.current(self._version) if entry is not None else None
+            if hit is not None:
+                entry.used = now
             return hit
 
     async def aget(self, key: Hashable, compute: Callable[[Session], T]) -> tuple[int, T]:
@@ -235,28 +257,34 @@ class LeaderboardCache:
     def get(self, key: Hashable, compute: Callable[[Session], T]) -> tuple[int, T]:
         """(version, value) of `key`: the kept value while the counter has not moved,
         else `compute(session)` (once per key at a time: concurrent requests for a stale
-        key wait for one computation). Exceptions from `compute` are not kept."""
+        key wait for one computation). Exceptions from `compute` are not kept, nor is the
+        key: a leaderboard that cannot be computed is not recomputed at each change."""
         version = self.version()
         with self._lock:
-            self._computers[key] = compute
-            self._used[key] = self._clock()
-        hit = self._values.get(key)
-        if hit is not None and hit[0] == version:
+            entry = self._entries.get(key)
+            if entry is None:
+                if len(self._entries) >= MAX_ENTRIES:
+                    self._entries.clear()
+                entry = self._entries[key] = _Entry(compute, self._clock())
+            entry.compute, entry.used = compute, self._clock()
+            hit = entry.current(version)
+        if hit is not None:
             return hit
-        with self._lock:
-            lock = self._computing.setdefault(key, threading.Lock())
-        with lock:
-            hit = self._values.get(key)
-            if hit is not None and hit[0] == version:
+        with entry.computing:
+            with self._lock:
+                hit = entry.current(version)
+            if hit is not None:
                 return hit
             # The counter was read before the data: a change in between is newer than
             # `version`, so the value is recomputed at the next check, never kept stale.
-            with self._sessions() as session:
-                value = compute(session)
+            try:
+                with self._sessions() as session:
+                    value = compute(session)
+            except Exception:
+                if entry.version < 0:
+                    self._forget(key, entry)
+                raise
             with self._lock:
-                if len(self._values) >= MAX_ENTRIES:
-                    self._values.clear()
-                    self._computers = {key: compute}
-                    self._used = {key: self._clock()}
-                self._values[key] = (version, value)
+                if entry.version <= version:
+                    entry.version, entry.value = version, value
             return version, value
