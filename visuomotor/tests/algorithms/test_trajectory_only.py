@@ -107,3 +107,35 @@ def test_dynamics_prior_strength_weighs_the_gmm_prior():
     np.testing.assert_allclose(weak.Phi, 0.1 * full.Phi)
     with pytest.raises(ValueError, match=r"prior_strength = 0.0.*prior = 'none'"):
         TrajectoryOptimization(config(0.0), task).initial_state()
+
+
+def test_a_failed_trajectory_step_keeps_that_controller_and_the_run_goes_on(monkeypatch):
+    """No eta with a positive-definite Quu on one condition (seen on peg2d, seed 1 of the
+    comparison grid: the fitted model's closed loop diverged over 800 steps): that
+    condition keeps its controller for the iteration, the failure is in the metrics, the
+    other conditions step as usual."""
+    from visuomotor import trajopt
+
+    algorithm = TrajectoryOptimization(from_dict({"name": "t", "task": "peg2d"}),
+                                       envs.make("peg2d", short=30))
+    state = algorithm.initial_state()
+    step = TrajectoryOptimization.trajectory_step
+    calls = []
+
+    def failing_on_condition_2(self, cs, fit):
+        calls.append(1)
+        if len(calls) == 3:
+            raise trajopt.TrajOptError("no eta <= 1e16 gives a positive-definite Quu")
+        return step(self, cs, fit)
+
+    monkeypatch.setattr(TrajectoryOptimization, "trajectory_step", failing_on_condition_2)
+    before = [cs.controller for cs in state.conditions]
+    metrics = algorithm.iterate(state)
+    assert metrics["trajopt_failed"] == [False, False, True, False]
+    assert np.isnan(metrics["kl"][2]) and np.isfinite(metrics["kl"][0])
+    assert state.conditions[2].controller is before[2]
+    assert state.conditions[0].controller is not before[0]
+    # the next iteration steps the kept condition again
+    monkeypatch.setattr(TrajectoryOptimization, "trajectory_step", step)
+    assert algorithm.iterate(state)["trajopt_failed"] == [False] * 4
+    assert state.conditions[2].controller is not before[2]

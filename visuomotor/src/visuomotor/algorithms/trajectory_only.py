@@ -11,6 +11,7 @@ One iteration, per condition (Section 4 and Appendix A.3-A.4 of the paper):
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 import jax
@@ -20,6 +21,8 @@ from visuomotor.algorithms.base import Learner, TrainingState, exploration_sd
 from visuomotor.algorithms.step_size import StepSizeRule
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import Task
+
+log = logging.getLogger(__name__)
 
 
 class TrajectoryOptimization(Learner):
@@ -39,18 +42,29 @@ class TrajectoryOptimization(Learner):
         Conditions run one after another: running them on a thread pool was ~1.8x faster
         on 2 cores but deadlocked XLA's CPU thread pool inside EM."""
         clock = self.start_iteration()
-        record: dict[str, list[float]] = {k: [] for k in ("distance", "cost", "kl", "eta",
-                                                          "step_mult", "exploration_sd")}
+        record: dict[str, list[Any]] = {k: [] for k in ("distance", "cost", "kl", "eta",
+                                                         "step_mult", "exploration_sd",
+                                                         "trajopt_failed")}
         state.key, *keys = jax.random.split(state.key, self.task.num_conditions + 1)
         for c, cs in enumerate(state.conditions):
             fit = self.sample_and_fit(c, cs, keys[c], clock.timed)
             record["exploration_sd"].append(exploration_sd(cs.controller))
-            result = clock.timed("trajopt", self.trajectory_step, cs, fit)
             cs.last = (fit.expansion, fit.dynamics, fit.initial, cs.controller)
-            cs.controller, cs.eta = result.controller, float(result.eta)
+            try:
+                result = clock.timed("trajopt", self.trajectory_step, cs, fit)
+                cs.controller, cs.eta = result.controller, float(result.eta)
+            except trajopt.TrajOptError as error:
+                # As guided policy search does: the condition keeps its controller (the
+                # bound's limit eta -> inf) rather than the run ending. Seen when the
+                # controller's high gains make the fitted model's closed loop diverge over
+                # the horizon, so that no eta meets the bound in floating point.
+                log.warning("iteration %d, condition %d: %s; the controller is kept",
+                            state.iteration, c, error)
+                result = None
+            record["trajopt_failed"].append(result is None)
             record["distance"].append(self.final_distance(c, fit.batch))
             record["cost"].append(float(self.sample_cost(c, fit.batch)))
-            record["kl"].append(float(result.kl))
+            record["kl"].append(float("nan") if result is None else float(result.kl))
             record["eta"].append(cs.eta)
             record["step_mult"].append(cs.step_mult)
         return self.finish_iteration(state, clock, record)
