@@ -192,7 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
         "figure4_controllers.png and figure5_networks.png (distance vs total samples, mean "
         "and range over seeds; the networks alone on training and new targets) under --out, "
         "the runs under --out/runs/. Finished runs are skipped and interrupted ones "
-        "resumed: run the same command again to continue a grid.",
+        "resumed: run the same command again to continue a grid. A run that fails does "
+        "not stop the others; the failed ones are named at the end (exit status 1).",
         epilog="examples (from the repository root):\n"
         "  visuomotor compare visuomotor/experiments/compare/*.toml --ray --workers 2\n"
         "  visuomotor compare visuomotor/experiments/compare/octopus.toml --seeds 0\n"
@@ -414,6 +415,7 @@ def _pipeline(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from visuomotor.config import ConfigError
     from visuomotor.reproduce.comparison import (
+        GridError,
         load_comparison,
         only_methods,
         only_seeds,
@@ -431,8 +433,12 @@ def _compare(args: argparse.Namespace) -> int:
     except (ConfigError, ValueError) as error:
         print(f"visuomotor: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    results = run_comparisons(comparisons, args.out, ray=args.ray, workers=args.workers,
-                              ray_address=args.ray_address, progress=not args.quiet)
+    try:
+        results = run_comparisons(comparisons, args.out, ray=args.ray, workers=args.workers,
+                                  ray_address=args.ray_address, progress=not args.quiet)
+    except GridError as error:
+        print(f"visuomotor: error: {error}", file=sys.stderr)
+        return EXIT_FAILED
     print((args.out / "report.md").read_text(), end="")
     print(f"wrote {args.out}/report.md, results.json, figure4_controllers.png, "
           f"figure5_networks.png ({results['seconds']:.0f} s)")

@@ -125,3 +125,33 @@ def test_the_reduced_grid_on_ray_then_the_rest_serially(tmp_path):
     assert again["invocations"] == 3
     assert again["seconds_all_invocations"] == pytest.approx(
         first["seconds"] + results["seconds"] + again["seconds"])
+
+
+def test_a_failing_run_does_not_stop_the_grid_and_an_unstarted_one_resumes(tmp_path,
+                                                                          monkeypatch):
+    """Seed 0's run was stopped before its first checkpoint (only its config.json is
+    there: it starts again); seed 1's run fails. Seed 0 still runs to the end, and the
+    error names the failed run and says how to go on; the same call again finishes."""
+    import visuomotor.train
+    from visuomotor.reproduce.comparison import GridError, sweep_specs
+    from visuomotor.runs import Run
+
+    comparison = only_methods(load_comparison(_write(tmp_path, REDUCED)), ["GPS"])
+    out = tmp_path / "out"
+    seed0 = sweep_specs(comparison)[0].config
+    Run.create(out / "runs", seed0)  # what an interrupted start leaves
+    train = visuomotor.train.train
+
+    def failing_on_seed_1(config, *args, **kwargs):
+        if config.seed == 1:
+            raise FloatingPointError("no eta <= 1e16")
+        return train(config, *args, **kwargs)
+
+    monkeypatch.setattr(visuomotor.train, "train", failing_on_seed_1)
+    with pytest.raises(GridError, match=r"1 of 2 runs failed: tiny/gps_gmm_prior_5/seed1 "
+                                        r"\(FloatingPointError: no eta <= 1e16\).*again"):
+        run_comparisons([comparison], out, ray=False, progress=False)
+    assert len(run_metrics(out / "runs", sweep_specs(comparison)[0])) == 2
+    monkeypatch.setattr(visuomotor.train, "train", train)
+    results = run_comparisons([comparison], out, ray=False, progress=False)
+    assert len(results["comparisons"]["tiny"]["methods"]["GPS, GMM prior (5)"]["curves"]) == 2

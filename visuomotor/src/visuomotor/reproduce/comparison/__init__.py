@@ -5,7 +5,7 @@ method's best setting on every seed, serially or on Ray, resuming what was inter
 and its report (`report`: curves of the distance vs total samples with the
 iLQG-with-the-true-model line, the table of final distances and wall times)."""
 
-from visuomotor.reproduce.comparison.run import run_comparisons
+from visuomotor.reproduce.comparison.run import GridError, run_comparisons
 from visuomotor.reproduce.comparison.spec import (
     Comparison,
     Method,
@@ -24,6 +24,7 @@ from visuomotor.reproduce.comparison.spec import (
 
 __all__ = [
     "Comparison",
+    "GridError",
     "Method",
     "RunSpec",
     "best_settings",

@@ -6,6 +6,7 @@ grid."""
 from __future__ import annotations
 
 import json
+import logging
 import time
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,8 @@ from visuomotor.reproduce.comparison.report import write_report
 from visuomotor.reproduce.comparison.spec import Comparison, final_specs, sweep_specs
 from visuomotor.reproduce.ilqg_line import ilqg_reference
 from visuomotor.runs import Run
+
+log = logging.getLogger(__name__)
 
 #: One thread per run: the grid's parallelism is across runs (XLA's threads would fight).
 SINGLE_THREADED = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false "
@@ -29,9 +32,14 @@ def _run_one(config: ExperimentConfig, runs_dir: str) -> str:
     run = Run(Path(runs_dir) / config.name)
     done = len(run.metrics()) >= config.algorithm.iterations
     if not done:
-        train(config, runs_dir, resume=run.checkpoint_path.exists(), progress=False,
-              video=False)
+        # resume whatever is there: a run stopped before its first checkpoint left only
+        # its config.json, and starts again from the beginning (the config must match)
+        train(config, runs_dir, resume=run.path.exists(), progress=False, video=False)
     return str(run.path)
+
+
+class GridError(RuntimeError):
+    """Some runs of a grid failed; the others ran to the end."""
 
 
 def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers: int,
@@ -40,12 +48,23 @@ def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers
 
     bar = tqdm(total=len(configs), desc="runs", unit="run", disable=not progress,
                dynamic_ncols=True)
+    failed: list[str] = []
+
+    def failure(name: str, error: BaseException) -> None:
+        # one failing run does not stop the others: the grid goes on, and says at the end
+        log.error("run %s failed: %s", name, error)
+        failed.append(f"{name} ({type(error).__name__}: {error})")
+
     if not ray:
         for config in configs:
             bar.set_postfix_str(config.name)
-            _run_one(config, str(runs_dir))
+            try:
+                _run_one(config, str(runs_dir))
+            except Exception as error:
+                failure(config.name, error)
             bar.update(1)
         bar.close()
+        _raise_failures(failed, len(configs))
         return
     from visuomotor import compilation_cache
     from visuomotor.sampling.ray_env import import_ray
@@ -60,15 +79,27 @@ def _execute(configs: list[ExperimentConfig], runs_dir: Path, ray: bool, workers
                                                   **compilation_cache.child_environment()}})
     try:
         remote = ray_module.remote(num_cpus=1, max_retries=1)(_run_one)
-        pending = [remote.remote(c, str(runs_dir.resolve())) for c in configs]
+        names = {remote.remote(c, str(runs_dir.resolve())): c.name for c in configs}
+        pending = list(names)
         while pending:
             finished, pending = ray_module.wait(pending, num_returns=1)
-            ray_module.get(finished)  # raises the run's error, if any
+            try:
+                ray_module.get(finished)
+            except Exception as error:
+                failure(names[finished[0]], getattr(error, "cause", None) or error)
             bar.update(1)
     finally:
         bar.close()
         if started:  # its workers hold a simulator and JAX each: give the memory back
             ray_module.shutdown()
+    _raise_failures(failed, len(configs))
+
+
+def _raise_failures(failed: list[str], total: int) -> None:
+    if failed:
+        raise GridError(f"{len(failed)} of {total} runs failed: " + "; ".join(failed)
+                        + ". Fix the cause and run the same command again: finished runs"
+                        " are kept, the failed ones resume from their last checkpoint.")
 
 
 def run_comparisons(comparisons: list[Comparison], out: str | Path, *, ray: bool = False,
