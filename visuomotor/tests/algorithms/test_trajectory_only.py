@@ -133,6 +133,10 @@ def test_a_failed_trajectory_step_keeps_that_controller_and_the_run_goes_on(monk
     metrics = algorithm.iterate(state)
     assert metrics["trajopt_failed"] == [False, False, True, False]
     assert np.isnan(metrics["kl"][2]) and np.isfinite(metrics["kl"][0])
+    # the first step takes the multiplier as it is: no last step to judge it by (a
+    # version that recorded this fit as the last step before stepping judged the step
+    # against itself, predicted improvement 0, and shrank it to 0.1 here)
+    assert metrics["step_mult"] == [1.0] * 4
     assert state.conditions[2].controller is before[2]
     assert state.conditions[0].controller is not before[0]
     # the next iteration steps the kept condition again

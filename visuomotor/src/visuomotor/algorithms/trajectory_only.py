@@ -49,10 +49,8 @@ class TrajectoryOptimization(Learner):
         for c, cs in enumerate(state.conditions):
             fit = self.sample_and_fit(c, cs, keys[c], clock.timed)
             record["exploration_sd"].append(exploration_sd(cs.controller))
-            cs.last = (fit.expansion, fit.dynamics, fit.initial, cs.controller)
-            try:
+            try:  # (its step size compares the last step, `cs.last`, with this fit)
                 result = clock.timed("trajopt", self.trajectory_step, cs, fit)
-                cs.controller, cs.eta = result.controller, float(result.eta)
             except trajopt.TrajOptError as error:
                 # As guided policy search does: the condition keeps its controller (the
                 # bound's limit eta -> inf) rather than the run ending. Seen when the
@@ -61,6 +59,9 @@ class TrajectoryOptimization(Learner):
                 log.warning("iteration %d, condition %d: %s; the controller is kept",
                             state.iteration, c, error)
                 result = None
+            cs.last = (fit.expansion, fit.dynamics, fit.initial, cs.controller)
+            if result is not None:
+                cs.controller, cs.eta = result.controller, float(result.eta)
             record["trajopt_failed"].append(result is None)
             record["distance"].append(self.final_distance(c, fit.batch))
             record["cost"].append(float(self.sample_cost(c, fit.batch)))
