@@ -18,6 +18,7 @@ comparison differ only in what they do with the samples:
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +45,9 @@ from visuomotor.dynamics import (
 from visuomotor.envs import Observation, Task, make_agent
 from visuomotor.policy import TrainingSettings
 from visuomotor.sampling import SampleBatch, SerialSampler
-from visuomotor.trajopt import absolute_expansion
+from visuomotor.trajopt import TrajOptError, absolute_expansion
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -224,6 +227,19 @@ class Learner:
     def start_iteration(self) -> IterationClock:
         """The iteration's clock: its start and each of `STAGES`' wall time (zero)."""
         return IterationClock(self.STAGES)
+
+    def trajectory_step_or_none(self, iteration: int, c: int, timed, step, *args):
+        """`step(*args)`, timed as "trajopt"; None when it finds no positive-definite
+        solution: the condition then keeps its controller for this iteration instead of
+        the run ending (logged; the caller counts it in `trajopt_failed`). Seen when a
+        controller's high gains make the fitted model's closed loop diverge over the
+        horizon, so that no eta meets the KL bound in floating point."""
+        try:
+            return timed("trajopt", step, *args)
+        except TrajOptError as error:
+            log.warning("iteration %d, condition %d: %s; the controller is kept",
+                        iteration, c, error)
+            return None
 
     def finish_iteration(self, state: TrainingState, clock: IterationClock,
                          record: dict[str, Any]) -> dict[str, Any]:

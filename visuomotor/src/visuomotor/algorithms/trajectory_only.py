@@ -11,7 +11,6 @@ One iteration, per condition (Section 4 and Appendix A.3-A.4 of the paper):
 
 from __future__ import annotations
 
-import logging
 from typing import Any
 
 import jax
@@ -21,8 +20,6 @@ from visuomotor.algorithms.base import Learner, TrainingState, exploration_sd
 from visuomotor.algorithms.step_size import StepSizeRule
 from visuomotor.config import ExperimentConfig
 from visuomotor.envs import Task
-
-log = logging.getLogger(__name__)
 
 
 class TrajectoryOptimization(Learner):
@@ -49,16 +46,9 @@ class TrajectoryOptimization(Learner):
         for c, cs in enumerate(state.conditions):
             fit = self.sample_and_fit(c, cs, keys[c], clock.timed)
             record["exploration_sd"].append(exploration_sd(cs.controller))
-            try:  # (its step size compares the last step, `cs.last`, with this fit)
-                result = clock.timed("trajopt", self.trajectory_step, cs, fit)
-            except trajopt.TrajOptError as error:
-                # As guided policy search does: the condition keeps its controller (the
-                # bound's limit eta -> inf) rather than the run ending. Seen when the
-                # controller's high gains make the fitted model's closed loop diverge over
-                # the horizon, so that no eta meets the bound in floating point.
-                log.warning("iteration %d, condition %d: %s; the controller is kept",
-                            state.iteration, c, error)
-                result = None
+            # (its step size compares the last step, `cs.last`, with this fit)
+            result = self.trajectory_step_or_none(state.iteration, c, clock.timed,
+                                                  self.trajectory_step, cs, fit)
             cs.last = (fit.expansion, fit.dynamics, fit.initial, cs.controller)
             if result is not None:
                 cs.controller, cs.eta = result.controller, float(result.eta)

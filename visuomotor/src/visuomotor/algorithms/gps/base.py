@@ -26,7 +26,6 @@ prior) are in `visuomotor.gps`; the variants in `badmm`, `mdgps` and `dual_gd` b
 
 from __future__ import annotations
 
-import logging
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -57,8 +56,6 @@ from visuomotor.policy import (
     fit,
 )
 from visuomotor.pose_pretraining import load_pretrained_vision
-
-log = logging.getLogger(__name__)
 
 #: The policy step's trainable parameters while the vision layers are frozen.
 FULLY_CONNECTED = nnx.All(nnx.Param, nnx.PathContains("mlp"))
@@ -208,15 +205,12 @@ class GuidedPolicySearch(Learner):
     def _guarded_trajectory_step(self, state, c, fit_c, previous, epsilon, timed):
         """The trajectory step; on failure the condition keeps its controller for this
         step instead of losing the run (None: the failure is counted in the metrics)."""
-        cs = state.conditions[c]
-        try:
-            result = timed("trajopt", self.trajectory_step, state, c, fit_c, previous,
-                           epsilon)
-        except trajopt.TrajOptError as error:
-            log.warning("iteration %d, condition %d: %s; the controller is kept",
-                        state.iteration, c, error)
-            return None
-        cs.controller, cs.eta = result.controller, float(result.eta)
+        result = self.trajectory_step_or_none(state.iteration, c, timed,
+                                              self.trajectory_step, state, c, fit_c,
+                                              previous, epsilon)
+        if result is not None:
+            cs = state.conditions[c]
+            cs.controller, cs.eta = result.controller, float(result.eta)
         return result
 
     # ------------------------------------------------------------------ the hooks
