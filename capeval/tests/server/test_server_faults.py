@@ -170,3 +170,32 @@ def _get(url, token, timeout=30.0):
             if time.monotonic() > deadline:
                 raise
             time.sleep(0.2)
+
+
+def test_a_server_shut_down_while_its_watchers_query_waits_for_them(
+        database_url, sessions, monkeypatch):
+    """Shutting down mid-query of the start-up warming (a worker thread's) ends after
+    that query, not before: a query outliving the server deadlocked the teardown of a
+    test's PostgreSQL database (CI, 2026-12-24)."""
+    import threading
+
+    from fastapi.testclient import TestClient
+
+    from capeval.server import main
+    from capeval.server.core.config import load_settings
+
+    querying, done = threading.Event(), threading.Event()
+
+    def slow_warming(session):
+        querying.set()
+        time.sleep(1.0)
+        session.scalar(select(func.count(Submission.id)))
+        done.set()
+        return []
+
+    monkeypatch.setattr(main, "leaderboards_asked_first", slow_warming)
+    app = main.create_app(load_settings(database_url=database_url, queue="in-process",
+                                        log_format="text"), configure_logs=False)
+    with TestClient(app):
+        assert querying.wait(10)
+    assert done.is_set()

@@ -11,7 +11,6 @@ offline); the web pages everywhere else.
 
 from __future__ import annotations
 
-import asyncio
 import logging
 import time
 import uuid
@@ -84,21 +83,22 @@ def create_app(settings: Settings | None = None, *, configure_logs: bool = True)
         app.state.status_watcher = StatusWatcher(app.state.sessions)
         app.state.queue = make_queue(settings, app.state.sessions)
         recovered = app.state.queue.recover()
-        # One task per process reads what may have changed, for all the requests.
-        loop = asyncio.get_running_loop()
-        watching = [loop.create_task(app.state.status_watcher.run()),
-                    loop.create_task(app.state.leaderboards.run(warm=leaderboards_asked_first))]
         log.info("capeval server ready", extra={
             "database": engine.url.render_as_string(hide_password=True),
             "queue": settings.queue_kind, "recovered_jobs": recovered})
         try:
-            yield
+            # One task per process reads what may have changed, for all the requests.
+            async with anyio.create_task_group() as watchers:
+                watchers.start_soon(app.state.status_watcher.run)
+                watchers.start_soon(app.state.leaderboards.run, leaderboards_asked_first)
+                try:
+                    yield
+                finally:
+                    # anyio's cancellation, unlike Task.cancel, lets a worker thread's
+                    # query end first (at most the start-up warming's few seconds): no
+                    # query outlives the engine, or a test's database.
+                    watchers.cancel_scope.cancel()
         finally:
-            for task in watching:
-                task.cancel()
-            # A task cancelled in a worker thread ends when the thread's query does: wait
-            # for it, so that no query outlives the engine (or a test's database).
-            await asyncio.gather(*watching, return_exceptions=True)
             app.state.queue.close()
             engine.dispose()
 

@@ -203,7 +203,8 @@ class ProcrastinateQueue:
                     update_heartbeat_interval=max(stalled_after / 3, 0.5),
                     stalled_worker_timeout=stalled_after)
             finally:
-                sweeper.cancel()
+                sweeper.cancel()  # and wait for it: its query must not outlive the pool
+                await asyncio.gather(sweeper, return_exceptions=True)
 
     async def _retry_stalled_forever(self, stalled_after: float) -> None:
         while True:
