@@ -76,3 +76,41 @@ def test_submit_wait_learns_of_scored_from_one_stream(database_url, sessions, tm
     # One read of the finished submission; no status polls.
     assert paths.count(f"/api/submissions/{sub_id}") == 1, paths
     assert f"/api/submissions/{sub_id}/status" not in paths
+
+
+def test_the_watcher_outlives_a_failed_read_and_tells_the_next(server):
+    """A database blip in the watcher's read is logged and read again at the next
+    interval: the streams still learn of the change (the watcher once ended with it)."""
+    import concurrent.futures
+    import dataclasses
+
+    import anyio
+
+    from capeval.server.services.status_watcher import StatusWatcher, status_of
+
+    client, tokens = server
+    submission_id = _upload(client, tokens["alpha"])["id"]
+    real = client.app.state.sessions
+    calls = []
+
+    def failing_once():
+        calls.append(1)
+        if len(calls) == 1:
+            raise ConnectionError("the database is away for a moment")
+        return real()
+
+    with real() as session:  # as a stream saw it before scoring (scored by now, or soon)
+        now = dataclasses.replace(status_of(session, submission_id)[1], status="queued")
+    watcher = StatusWatcher(failing_once, interval=0.05)
+
+    async def watch():
+        async with anyio.create_task_group() as group:
+            group.start_soon(watcher.run)
+            seen = [status async for status in watcher.changes(now) if status is not None]
+            group.cancel_scope.cancel()
+        return seen
+
+    # In a thread of its own: Playwright's sync API may hold this thread's event loop.
+    with concurrent.futures.ThreadPoolExecutor(1) as thread:
+        seen = thread.submit(anyio.run, watch).result(timeout=60)
+    assert len(calls) >= 2 and seen[-1].finished

@@ -9,6 +9,7 @@ of those that changed; scoring may happen in any process or worker.
 
 from __future__ import annotations
 
+import logging
 import threading
 from dataclasses import dataclass
 from datetime import datetime
@@ -18,6 +19,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from capeval.server.models import Status, Submission
+
+log = logging.getLogger(__name__)
 
 #: How often the watched statuses are read, in seconds.
 INTERVAL = 0.5
@@ -79,7 +82,11 @@ class StatusWatcher:
                 ids = list(self._waiting)
             if not ids:
                 continue
-            latest = await anyio.to_thread.run_sync(self._read, ids)
+            try:
+                latest = await anyio.to_thread.run_sync(self._read, ids)
+            except Exception:  # a database blip: the streams wait for the next read
+                log.warning("reading the watched statuses failed", exc_info=True)
+                continue
             with self._lock:
                 changed = any(self._latest.get(i) != s for i, s in latest.items())
                 self._latest.update(latest)
