@@ -266,7 +266,8 @@ class LeaderboardCache:
                 if len(self._entries) >= MAX_ENTRIES:
                     self._entries.clear()
                 entry = self._entries[key] = _Entry(compute, self._clock())
-            entry.compute, entry.used = compute, self._clock()
+            else:
+                entry.compute, entry.used = compute, self._clock()
             hit = entry.current(version)
         if hit is not None:
             return hit
