@@ -88,10 +88,10 @@ def test_the_cache_recomputes_only_when_the_counter_moves(sessions):
     assert cache.get("teams", compute)[1] == ["eta", "zeta"]
 
 
-def _run(coroutine):
+def _run(coroutine, timeout: float | None = None):
     """asyncio.run in a thread of its own (the browser tests leave a loop in this one)."""
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        return pool.submit(asyncio.run, coroutine).result()
+        return pool.submit(asyncio.run, coroutine).result(timeout)
 
 
 def _teams(computed: list):

@@ -12,7 +12,7 @@ import sys
 
 import pytest
 from server_data import RESULTS, bearer, make_challenge, results_json
-from test_server_leaderboard_cache import _serve
+from test_server_leaderboard_cache import _run, _serve
 
 
 def _upload(client, token):
@@ -81,7 +81,6 @@ def test_submit_wait_learns_of_scored_from_one_stream(database_url, sessions, tm
 def test_the_watcher_outlives_a_failed_read_and_tells_the_next(server):
     """A database blip in the watcher's read is logged and read again at the next
     interval: the streams still learn of the change (the watcher once ended with it)."""
-    import concurrent.futures
     import dataclasses
 
     import anyio
@@ -110,7 +109,5 @@ def test_the_watcher_outlives_a_failed_read_and_tells_the_next(server):
             group.cancel_scope.cancel()
         return seen
 
-    # In a thread of its own: Playwright's sync API may hold this thread's event loop.
-    with concurrent.futures.ThreadPoolExecutor(1) as thread:
-        seen = thread.submit(anyio.run, watch).result(timeout=60)
+    seen = _run(watch(), timeout=60)
     assert len(calls) >= 2 and seen[-1].finished
